@@ -1,0 +1,1 @@
+"""ROS-free physics core of meteorot_ros (never imports rclpy)."""

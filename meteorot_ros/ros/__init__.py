@@ -1,0 +1,1 @@
+"""Thin rclpy layer: nodes and message conversions around the core."""
