@@ -1,0 +1,178 @@
+"""A meteoroid as a rigid body: validated closed mesh -> mass properties.
+
+`load_body` reads a mesh (STL, OBJ, PLY), refuses anything that is not a
+closed, consistently outward-oriented polyhedron of positive volume, rescales
+it to the equal-volume diameter D (physics spec section 2), moves it to its
+centre of mass and rotates it onto its principal axes (I1 <= I2 <= I3,
+right-handed). The result, `Body`, carries the facet arrays that the drag
+laws sum over.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+MESH_SUFFIXES = (".stl", ".obj", ".ply")
+
+
+class MeshError(ValueError):
+    """A mesh that cannot be a meteoroid; the message names file and defect."""
+
+
+@dataclass(frozen=True, eq=False)
+class Body:
+    """A uniform-density polyhedral meteoroid in its principal-axis frame.
+
+    The mesh is expressed in the body frame: origin at the centre of mass,
+    x along the axis of the smallest moment of inertia (I1), z along the
+    largest (I3). `unit_vertices` is the same mesh scaled to D = 1 m, whose
+    content hash keys the drag direction tables (they scale as D^2 and D^3).
+    """
+
+    name: str
+    shape_set: str
+    source: str
+    size: float                 # D [m]
+    density: float              # [kg m^-3]
+    mass: float                 # [kg]
+    inertia: np.ndarray         # (3,) principal moments, ascending [kg m^2]
+    vertices: np.ndarray        # (V, 3) body frame [m]
+    faces: np.ndarray           # (F, 3) int
+    normals: np.ndarray         # (F, 3) unit outward normals
+    areas: np.ndarray           # (F,) [m^2]
+    centroids: np.ndarray       # (F, 3) facet centroids relative to the CoM [m]
+    content_hash: str           # sha256 of the unit-size principal-frame mesh
+
+    @property
+    def facet_count(self) -> int:
+        return int(self.faces.shape[0])
+
+    def trimesh(self) -> trimesh.Trimesh:
+        """The body-frame mesh as a trimesh object (for ray casting, export)."""
+        return trimesh.Trimesh(self.vertices, self.faces, process=False)
+
+
+def read_mesh(path: str | Path) -> trimesh.Trimesh:
+    """Read a mesh file; MeshError if it cannot be read as a triangle mesh."""
+    path = Path(path)
+    if path.suffix.lower() not in MESH_SUFFIXES:
+        raise MeshError(
+            f"shape file {path}: unsupported format {path.suffix!r} "
+            f"(expected one of {', '.join(MESH_SUFFIXES)})")
+    if not path.is_file():
+        raise MeshError(f"shape file {path}: no such file")
+    try:
+        mesh = trimesh.load(path, force="mesh", process=True)
+    except Exception as exc:  # trimesh raises many types for corrupt files
+        raise MeshError(f"shape file {path}: cannot be read ({exc})") from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise MeshError(f"shape file {path}: holds no triangles")
+    return mesh
+
+
+def validate_mesh(mesh: trimesh.Trimesh, source: str) -> None:
+    """Refuse a mesh that is not a closed, outward, positive-volume polyhedron."""
+    if not np.all(np.isfinite(mesh.vertices)):
+        raise MeshError(f"shape file {source}: vertex coordinates are not finite")
+    degenerate = mesh.area_faces <= 0.0
+    if np.any(degenerate):
+        raise MeshError(
+            f"shape file {source}: {int(degenerate.sum())} degenerate facets of zero area")
+    if not mesh.is_watertight:
+        edges = trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)
+        raise MeshError(
+            f"shape file {source}: not closed (not watertight: {len(edges)} open edges)")
+    if not mesh.is_winding_consistent:
+        raise MeshError(f"shape file {source}: facet winding is inconsistent")
+    volume = float(mesh.volume)
+    if not volume > 0.0:
+        raise MeshError(
+            f"shape file {source}: facets point inward (signed volume {volume:.6g} <= 0)")
+
+
+def principal_frame(mesh: trimesh.Trimesh):
+    """Centre of mass, ascending principal moments and a right-handed rotation.
+
+    Returns (com, moments, axes) for unit density, with `axes` columns the
+    principal directions so that body = (x - com) @ axes.
+    """
+    props = trimesh.triangles.mass_properties(mesh.triangles, density=1.0)
+    tensor = np.asarray(props["inertia"], dtype=float)
+    moments, axes = np.linalg.eigh(0.5 * (tensor + tensor.T))
+    order = np.argsort(moments)
+    moments, axes = moments[order], axes[:, order]
+    # fix each axis's sign deterministically (largest component positive) ...
+    for k in range(3):
+        if axes[np.argmax(np.abs(axes[:, k])), k] < 0.0:
+            axes[:, k] = -axes[:, k]
+    # ... then make the frame right-handed
+    if np.linalg.det(axes) < 0.0:
+        axes[:, 2] = -axes[:, 2]
+    return np.asarray(props["center_mass"], dtype=float), moments, axes
+
+
+def body_from_mesh(mesh: trimesh.Trimesh, size: float, density: float = 1600.0, *,
+                   name: str = "mesh", shape_set: str = "", source: str = "") -> Body:
+    """Build a `Body` of equal-volume diameter `size` from a closed mesh."""
+    source = source or name
+    if not (isinstance(size, (int, float)) and math.isfinite(size) and size > 0.0):
+        raise ValueError(f"size must be a positive finite diameter in m, got {size!r}")
+    if not (isinstance(density, (int, float)) and math.isfinite(density) and density > 0.0):
+        raise ValueError(f"density must be positive and finite, got {density!r}")
+    validate_mesh(mesh, source)
+
+    # unit size first: D = 1 m, so that the content hash does not depend on D
+    target_volume = math.pi / 6.0
+    vertices = np.asarray(mesh.vertices, dtype=float)
+    vertices = vertices * (target_volume / float(mesh.volume)) ** (1.0 / 3.0)
+    unit = trimesh.Trimesh(vertices, np.asarray(mesh.faces), process=False)
+    com, _, axes = principal_frame(unit)
+    unit_vertices = (vertices - com) @ axes
+    unit_vertices = np.ascontiguousarray(unit_vertices)
+    faces = np.ascontiguousarray(np.asarray(mesh.faces, dtype=np.int64))
+    # round before hashing so that last-bit noise of the eigensolver does not
+    # split the cache; 1e-12 of the size is far below any physical effect
+    digest = hashlib.sha256()
+    digest.update(np.round(unit_vertices, 12).astype("<f8").tobytes())
+    digest.update(faces.astype("<i8").tobytes())
+    content_hash = digest.hexdigest()
+
+    body_vertices = unit_vertices * size
+    body_mesh = trimesh.Trimesh(body_vertices, faces, process=False)
+    triangles = body_mesh.triangles
+    props = trimesh.triangles.mass_properties(triangles, density=density)
+    tensor = np.asarray(props["inertia"], dtype=float)
+    inertia = np.array([tensor[0, 0], tensor[1, 1], tensor[2, 2]])
+    cross = triangles[:, 1] - triangles[:, 0]
+    cross = np.cross(cross, triangles[:, 2] - triangles[:, 0])
+    double_area = np.linalg.norm(cross, axis=1)
+    return Body(
+        name=name,
+        shape_set=shape_set,
+        source=str(source),
+        size=float(size),
+        density=float(density),
+        mass=float(props["mass"]),
+        inertia=inertia,
+        vertices=body_vertices,
+        faces=faces,
+        normals=np.ascontiguousarray(cross / double_area[:, None]),
+        areas=np.ascontiguousarray(0.5 * double_area),
+        centroids=np.ascontiguousarray(triangles.mean(axis=1)),
+        content_hash=content_hash,
+    )
+
+
+def load_body(path: str | Path, size: float, density: float = 1600.0, *,
+              shape_set: str = "") -> Body:
+    """Read, validate and normalise a mesh file into a `Body` of size `size`."""
+    path = Path(path)
+    mesh = read_mesh(path)
+    return body_from_mesh(mesh, size, density, name=path.stem,
+                          shape_set=shape_set or path.parent.name, source=str(path))
