@@ -1,0 +1,458 @@
+"""Core objects <-> ROS 2 messages, in one place.
+
+The simulator node, the statistics node, `meteorot stats BAG`, the replay
+tool and the tests all read and write messages through these functions and
+nothing else, so a bag can only ever mean one thing.
+
+Identity. Every per-meteoroid message names its meteoroid through a frame:
+`meteoroid_<id>` is the body frame of meteoroid <id> (physics spec section
+1), carried as Odometry.child_frame_id, WrenchStamped/InertiaStamped
+header.frame_id, Marker.id (and Marker.ns "meteoroid"), and the final
+state's DiagnosticStatus.name / hardware_id.
+
+Final state. diagnostic_msgs/DiagnosticArray with one DiagnosticStatus:
+name and hardware_id `meteoroid_<id>`, message = outcome, level OK for
+`ejected` and WARN otherwise, values = every FinalState field as a KeyValue
+(floats as repr(), which round-trips bit for bit, NaN included; bools as
+"true"/"false"). The same topic carries, once per simulator at its end, a
+`population_complete` status (see `population_complete_msg`), so that in the
+reliable, ordered stream of one publisher it follows the last final state.
+
+Stamps are simulation time (`stamp_from_seconds`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+
+import numpy as np
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import (Inertia, InertiaStamped, Point, Pose, Quaternion,
+                               Vector3, WrenchStamped)
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import ColorRGBA, Header
+from visualization_msgs.msg import Marker
+
+from meteorot_ros.core.final_state import FinalState, Outcome
+
+COMET_FRAME = "comet"
+METEOROID_FRAME_PREFIX = "meteoroid_"
+MARKER_NAMESPACE = "meteoroid"
+POPULATION_COMPLETE = "population_complete"
+SUMMARY_PREFIX = "meteorot/"
+
+# topic -> message type, the streams of the ROS interface (docs/ros-interface.md)
+TOPIC_FINAL_STATE = "/meteorot/final_state"
+TOPIC_ODOMETRY = "/meteorot/odometry"
+TOPIC_WRENCH = "/meteorot/wrench"
+TOPIC_INERTIA = "/meteorot/inertia"
+TOPIC_MARKER = "/meteorot/marker"
+TOPIC_SUMMARY = "/meteorot/summary"
+TOPIC_CLOCK = "/clock"
+
+TOPIC_TYPES = {
+    TOPIC_FINAL_STATE: DiagnosticArray,
+    TOPIC_ODOMETRY: Odometry,
+    TOPIC_WRENCH: WrenchStamped,
+    TOPIC_INERTIA: InertiaStamped,
+    TOPIC_MARKER: Marker,
+    TOPIC_CLOCK: Clock,
+    TOPIC_SUMMARY: DiagnosticArray,
+}
+# the simulator's streams, which the statistics node records
+SIMULATOR_TOPICS = (TOPIC_FINAL_STATE, TOPIC_INERTIA, TOPIC_ODOMETRY, TOPIC_WRENCH,
+                    TOPIC_MARKER, TOPIC_CLOCK)
+
+
+def type_name(msg_class) -> str:
+    """'geometry_msgs/msg/WrenchStamped' for the class WrenchStamped."""
+    module = msg_class.__module__.split(".")
+    return f"{module[0]}/msg/{msg_class.__name__}"
+
+
+def message_class(name: str):
+    """The message class for 'pkg/msg/Type' (or 'pkg/Type')."""
+    import importlib
+    parts = name.split("/")
+    if len(parts) == 2:
+        parts = [parts[0], "msg", parts[1]]
+    if len(parts) != 3 or parts[1] != "msg":
+        raise ValueError(f"not a message type name: {name!r}")
+    module = importlib.import_module(f"{parts[0]}.msg")
+    return getattr(module, parts[2])
+
+
+# --- time -------------------------------------------------------------------
+
+def stamp_from_seconds(seconds: float) -> Time:
+    ns = int(round(float(seconds) * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def stamp_from_ns(ns: int) -> Time:
+    ns = int(ns)
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def stamp_to_ns(stamp: Time) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def stamp_to_seconds(stamp: Time) -> float:
+    return stamp_to_ns(stamp) * 1e-9
+
+
+def clock_msg(seconds: float) -> Clock:
+    return Clock(clock=stamp_from_seconds(seconds))
+
+
+# --- identity -----------------------------------------------------------------
+
+def meteoroid_frame(meteoroid_id: int) -> str:
+    return f"{METEOROID_FRAME_PREFIX}{int(meteoroid_id)}"
+
+
+def meteoroid_id_from_frame(frame_id: str) -> int:
+    if not frame_id.startswith(METEOROID_FRAME_PREFIX):
+        raise ValueError(f"not a meteoroid frame: {frame_id!r}")
+    return int(frame_id[len(METEOROID_FRAME_PREFIX):])
+
+
+def meteoroid_id_of(msg) -> int:
+    """The meteoroid a per-meteoroid message belongs to, whatever its type."""
+    if isinstance(msg, Odometry):
+        return meteoroid_id_from_frame(msg.child_frame_id)
+    if isinstance(msg, (WrenchStamped, InertiaStamped)):
+        return meteoroid_id_from_frame(msg.header.frame_id)
+    if isinstance(msg, Marker):
+        return int(msg.id)
+    if isinstance(msg, DiagnosticArray) and len(msg.status) == 1:
+        return meteoroid_id_from_frame(msg.status[0].name)
+    raise ValueError(f"no meteoroid identity in a {type(msg).__name__}")
+
+
+# --- final state ----------------------------------------------------------------
+
+_FIELD_TYPES = {f.name: f.type for f in dataclasses.fields(FinalState)}
+
+
+def _format_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)            # shortest repr: round-trips bit for bit
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (np.floating,)):
+        return repr(float(value))
+    return str(value)
+
+
+def _parse_value(name: str, text: str):
+    kind = _FIELD_TYPES[name]
+    if kind in ("float", float):
+        return float(text)
+    if kind in ("int", int):
+        return int(text)
+    if kind in ("bool", bool):
+        if text not in ("true", "false"):
+            raise ValueError(f"final state field {name}: not a bool: {text!r}")
+        return text == "true"
+    return text
+
+
+def final_state_status(state: FinalState) -> DiagnosticStatus:
+    level = DiagnosticStatus.OK if state.ejected else DiagnosticStatus.WARN
+    frame = meteoroid_frame(state.meteoroid_id)
+    values = [KeyValue(key=name, value=_format_value(getattr(state, name)))
+              for name in _FIELD_TYPES]
+    return DiagnosticStatus(level=level, name=frame, message=str(state.outcome),
+                            hardware_id=frame, values=values)
+
+
+def final_state_to_msg(state: FinalState, stamp_seconds: float) -> DiagnosticArray:
+    """The final-state message of one meteoroid (stamp: sim time of its end)."""
+    return DiagnosticArray(header=Header(stamp=stamp_from_seconds(stamp_seconds),
+                                         frame_id=COMET_FRAME),
+                           status=[final_state_status(state)])
+
+
+def final_state_from_status(status: DiagnosticStatus) -> FinalState:
+    values = {kv.key: kv.value for kv in status.values}
+    missing = [name for name in _FIELD_TYPES if name not in values]
+    if missing:
+        raise ValueError(f"final state {status.name}: missing fields {', '.join(missing)}")
+    return FinalState(**{name: _parse_value(name, values[name]) for name in _FIELD_TYPES})
+
+
+def is_population_complete(msg: DiagnosticArray) -> bool:
+    return len(msg.status) == 1 and msg.status[0].name == POPULATION_COMPLETE
+
+
+def final_state_from_msg(msg: DiagnosticArray) -> FinalState:
+    """Inverse of `final_state_to_msg` (ValueError on any other message)."""
+    if len(msg.status) != 1 or not msg.status[0].name.startswith(METEOROID_FRAME_PREFIX):
+        raise ValueError("not a final-state message")
+    return final_state_from_status(msg.status[0])
+
+
+# --- population complete --------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class PopulationComplete:
+    """What one simulator announces at its end, after its last final state.
+
+    `first_index` .. `first_index + count` are the population indices (and
+    meteoroid ids) it simulated; `published` counts the messages it sent per
+    topic, so that a recorder can tell when it holds all of them.
+    """
+
+    source: str                  # the simulator node's fully qualified name
+    seed: int
+    first_index: int
+    count: int
+    published: dict               # topic -> number of messages published
+    end_time: float               # sim time at the end [s]
+
+    @property
+    def meteoroid_ids(self) -> range:
+        return range(self.first_index, self.first_index + self.count)
+
+
+def population_complete_msg(done: PopulationComplete) -> DiagnosticArray:
+    values = [KeyValue(key="source", value=done.source),
+              KeyValue(key="seed", value=str(int(done.seed))),
+              KeyValue(key="first_index", value=str(int(done.first_index))),
+              KeyValue(key="count", value=str(int(done.count))),
+              KeyValue(key="end_time", value=repr(float(done.end_time)))]
+    values += [KeyValue(key=f"published:{topic}", value=str(int(n)))
+               for topic, n in sorted(done.published.items())]
+    status = DiagnosticStatus(level=DiagnosticStatus.OK, name=POPULATION_COMPLETE,
+                              message=f"{done.count} meteoroids",
+                              hardware_id=done.source, values=values)
+    return DiagnosticArray(header=Header(stamp=stamp_from_seconds(done.end_time),
+                                         frame_id=COMET_FRAME), status=[status])
+
+
+def population_complete_from_msg(msg: DiagnosticArray) -> PopulationComplete:
+    if not is_population_complete(msg):
+        raise ValueError("not a population_complete message")
+    values = {kv.key: kv.value for kv in msg.status[0].values}
+    published = {key.split(":", 1)[1]: int(value) for key, value in values.items()
+                 if key.startswith("published:")}
+    return PopulationComplete(source=values["source"], seed=int(values["seed"]),
+                              first_index=int(values["first_index"]),
+                              count=int(values["count"]), published=published,
+                              end_time=float(values["end_time"]))
+
+
+# --- trajectory samples --------------------------------------------------------
+
+def _rotate(q_xyzw, v):
+    """Rotate body vector v into the comet frame with unit quaternion q."""
+    x, y, z, w = q_xyzw
+    u = np.array([x, y, z], dtype=float)
+    v = np.asarray(v, dtype=float)
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def _rotate_inverse(q_xyzw, v):
+    x, y, z, w = q_xyzw
+    return _rotate((-x, -y, -z, w), v)
+
+
+def _vector3(v) -> Vector3:
+    return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+def _pose(position, attitude) -> Pose:
+    return Pose(position=Point(x=float(position[0]), y=float(position[1]),
+                               z=float(position[2])),
+                orientation=Quaternion(x=float(attitude[0]), y=float(attitude[1]),
+                                       z=float(attitude[2]), w=float(attitude[3])))
+
+
+def sample_to_odometry(sample, meteoroid_id: int, time_offset: float = 0.0) -> Odometry:
+    """Pose in `comet`, twist in the body frame `meteoroid_<id>` (REP-105 style).
+
+    twist.linear is the velocity expressed in the body frame, twist.angular
+    the body angular velocity w; stamp = time_offset + sample.t.
+    """
+    msg = Odometry()
+    msg.header.stamp = stamp_from_seconds(time_offset + sample.t)
+    msg.header.frame_id = COMET_FRAME
+    msg.child_frame_id = meteoroid_frame(meteoroid_id)
+    msg.pose.pose = _pose(sample.position, sample.attitude)
+    msg.twist.twist.linear = _vector3(_rotate_inverse(sample.attitude, sample.velocity))
+    msg.twist.twist.angular = _vector3(sample.angular_velocity)
+    return msg
+
+
+def odometry_velocity_comet(msg: Odometry) -> np.ndarray:
+    """The comet-frame velocity of an Odometry (inverse of the body rotation)."""
+    q = msg.pose.pose.orientation
+    v = msg.twist.twist.linear
+    return _rotate((q.x, q.y, q.z, q.w), (v.x, v.y, v.z))
+
+
+def sample_to_wrench(sample, meteoroid_id: int, time_offset: float = 0.0) -> WrenchStamped:
+    """Gas force and torque (about the centre of mass) in the body frame."""
+    msg = WrenchStamped()
+    msg.header.stamp = stamp_from_seconds(time_offset + sample.t)
+    msg.header.frame_id = meteoroid_frame(meteoroid_id)
+    msg.wrench.force = _vector3(sample.force)
+    msg.wrench.torque = _vector3(sample.torque)
+    return msg
+
+
+# --- bodies ----------------------------------------------------------------------
+
+def body_to_inertia(body, meteoroid_id: int, stamp_seconds: float) -> InertiaStamped:
+    """Mass, centre of mass (the origin) and principal inertia, body frame."""
+    i1, i2, i3 = (float(v) for v in body.inertia)
+    return InertiaStamped(
+        header=Header(stamp=stamp_from_seconds(stamp_seconds),
+                      frame_id=meteoroid_frame(meteoroid_id)),
+        inertia=Inertia(m=float(body.mass), com=Vector3(x=0.0, y=0.0, z=0.0),
+                        ixx=i1, ixy=0.0, ixz=0.0, iyy=i2, iyz=0.0, izz=i3))
+
+
+def decimate_mesh(vertices, faces, max_triangles: int):
+    """Vertex clustering down to at most `max_triangles` facets.
+
+    Vertices are snapped to a grid, merged per cell (mean position) and
+    facets that collapse are dropped; the grid is coarsened until the count
+    fits. Orientation (outward winding) is kept. Good enough to see a body
+    tumble; not for physics.
+    """
+    vertices = np.asarray(vertices, dtype=float)
+    faces = np.asarray(faces, dtype=np.int64)
+    if max_triangles <= 0 or len(faces) <= max_triangles:
+        return vertices, faces
+    extent = float(np.max(np.ptp(vertices, axis=0))) or 1.0
+    cells = max(2, int(math.sqrt(max_triangles / 2.0)) + 2)
+    best = None
+    while cells >= 2:
+        size = extent / cells
+        keys = np.floor((vertices - vertices.min(axis=0)) / size).astype(np.int64)
+        _, cluster, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+        cluster = cluster.reshape(-1)
+        merged = np.zeros((counts.size, 3))
+        np.add.at(merged, cluster, vertices)
+        merged /= counts[:, None]
+        new_faces = cluster[faces]
+        keep = ((new_faces[:, 0] != new_faces[:, 1]) & (new_faces[:, 1] != new_faces[:, 2])
+                & (new_faces[:, 0] != new_faces[:, 2]))
+        new_faces = np.unique(new_faces[keep], axis=0)
+        best = (merged, new_faces)
+        if 4 <= len(new_faces) <= max_triangles:
+            return best
+        cells -= 1
+    return best
+
+
+def body_to_marker(body, meteoroid_id: int, stamp_seconds: float, position, attitude, *,
+                   max_triangles: int = 200, color=(0.55, 0.45, 0.35, 1.0),
+                   mesh=None) -> Marker:
+    """TRIANGLE_LIST of the (decimated) body mesh placed at the pose in `comet`.
+
+    Points are in the body frame (Marker.pose places them), in metres at
+    the body's true size, scale 1. `mesh` = (vertices, faces) already
+    decimated, to skip the work for every sample of the same meteoroid.
+    """
+    if mesh is None:
+        mesh = decimate_mesh(body.vertices, body.faces, max_triangles)
+    vertices, faces = mesh
+    msg = Marker()
+    msg.header.stamp = stamp_from_seconds(stamp_seconds)
+    msg.header.frame_id = COMET_FRAME
+    msg.ns = MARKER_NAMESPACE
+    msg.id = int(meteoroid_id)
+    msg.type = Marker.TRIANGLE_LIST
+    msg.action = Marker.ADD
+    msg.pose = _pose(position, attitude)
+    msg.scale = Vector3(x=1.0, y=1.0, z=1.0)
+    msg.color = ColorRGBA(r=float(color[0]), g=float(color[1]), b=float(color[2]),
+                          a=float(color[3]))
+    msg.frame_locked = False
+    tri = vertices[faces.reshape(-1)]
+    msg.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in tri]
+    return msg
+
+
+def marker_triangles(msg: Marker) -> np.ndarray:
+    """(T, 3, 3) triangles of a TRIANGLE_LIST marker in the `comet` frame."""
+    pts = np.array([[p.x, p.y, p.z] for p in msg.points], dtype=float)
+    q = msg.pose.orientation
+    pos = msg.pose.position
+    scale = np.array([msg.scale.x, msg.scale.y, msg.scale.z])
+    world = np.array([_rotate((q.x, q.y, q.z, q.w), p * scale) for p in pts])
+    world += np.array([pos.x, pos.y, pos.z])
+    return world.reshape(-1, 3, 3)
+
+
+# --- summary -------------------------------------------------------------------------
+
+def summary_to_msg(summaries: typing.Mapping[str, typing.Mapping], stamp_seconds: float,
+                   *, complete: bool) -> DiagnosticArray:
+    """One DiagnosticStatus per configuration, every statistic a KeyValue.
+
+    `summaries` maps a configuration label (e.g. "M2002-050/diffuse/0.01")
+    to its flat statistics (`Summary.as_dict()`); status name is
+    "meteorot/<label>", message "complete" on the final summary, "partial"
+    while results still arrive.
+    """
+    status = []
+    for label, values in summaries.items():
+        status.append(DiagnosticStatus(
+            level=DiagnosticStatus.OK, name=f"{SUMMARY_PREFIX}{label}",
+            message="complete" if complete else "partial", hardware_id="meteorot_statistics",
+            values=[KeyValue(key=str(k), value=_format_summary_value(v))
+                    for k, v in values.items()]))
+    return DiagnosticArray(header=Header(stamp=stamp_from_seconds(stamp_seconds),
+                                         frame_id=COMET_FRAME), status=status)
+
+
+def _format_summary_value(value) -> str:
+    if isinstance(value, (bool, np.bool_)):
+        return "true" if value else "false"
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    return str(value)
+
+
+def _parse_summary_value(text: str):
+    if text in ("true", "false"):
+        return text == "true"
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def summary_from_msg(msg: DiagnosticArray) -> tuple[dict, bool]:
+    """Inverse of `summary_to_msg`: ({label: {key: value}}, complete)."""
+    summaries = {}
+    complete = bool(msg.status)
+    for status in msg.status:
+        label = status.name[len(SUMMARY_PREFIX):] if status.name.startswith(
+            SUMMARY_PREFIX) else status.name
+        summaries[label] = {kv.key: _parse_summary_value(kv.value) for kv in status.values}
+        complete = complete and status.message == "complete"
+    return summaries, complete
+
+
+def outcome_is_final(outcome: str) -> bool:
+    return outcome in {o.value for o in Outcome}

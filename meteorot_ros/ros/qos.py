@@ -1,0 +1,137 @@
+"""QoS per stream, chosen once here (docs/ros-interface.md explains why).
+
+- final state (/meteorot/final_state): RELIABLE + TRANSIENT_LOCAL + KEEP_ALL.
+  No final state may ever be lost: reliable retransmits, KEEP_ALL never
+  overwrites an unacknowledged sample (the publisher blocks instead), and
+  transient-local hands the whole history to a statistics node or recorder
+  that joins late. The population_complete marker travels on the same
+  writer, so it arrives after every final state of its simulator.
+- mass properties (/meteorot/inertia): the same (one small message per
+  meteoroid, needed to interpret the other streams).
+- trajectory (/meteorot/odometry, /meteorot/wrench, /meteorot/marker) and
+  /clock: RELIABLE + VOLATILE + KEEP_LAST(depth). Telemetry: a late joiner
+  does not need the past, and under overload the oldest sample goes rather
+  than the integrator stalling. The simulator decimates samples to
+  `sample_interval` seconds of sim time and caps its wall-clock send rate
+  (`max_publish_rate`) well below what one Python recorder takes (about
+  5,000 msg/s), so in practice nothing is dropped (the tests count).
+- summary (/meteorot/summary): RELIABLE + TRANSIENT_LOCAL + KEEP_LAST(1):
+  latched, a late subscriber gets the latest summary.
+"""
+
+from __future__ import annotations
+
+from rclpy.duration import Duration
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
+                       ReliabilityPolicy)
+
+from meteorot_ros.ros import conversions as conv
+
+TRAJECTORY_DEPTH = 1000
+
+
+def final_state_qos() -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def inertia_qos() -> QoSProfile:
+    return final_state_qos()
+
+
+def trajectory_qos(depth: int = TRAJECTORY_DEPTH) -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(depth),
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def clock_qos(depth: int = TRAJECTORY_DEPTH) -> QoSProfile:
+    # reliable publisher: matches both reliable and best-effort (ClockQoS)
+    # subscribers
+    return trajectory_qos(depth)
+
+
+def summary_qos() -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def publisher_qos(topic: str, depth: int = TRAJECTORY_DEPTH) -> QoSProfile:
+    """The QoS the simulator (or replay) offers on one of the streams."""
+    if topic in (conv.TOPIC_FINAL_STATE,):
+        return final_state_qos()
+    if topic == conv.TOPIC_INERTIA:
+        return inertia_qos()
+    if topic == conv.TOPIC_SUMMARY:
+        return summary_qos()
+    if topic == conv.TOPIC_CLOCK:
+        return clock_qos(depth)
+    return trajectory_qos(depth)
+
+
+def recorder_qos(topic: str) -> QoSProfile:
+    """What the recorder requests: compatible with `publisher_qos`, and deep.
+
+    KEEP_ALL on the reader side for every stream: the reader's history never
+    overwrites a sample that the recorder has not taken yet.
+    """
+    durability = (DurabilityPolicy.TRANSIENT_LOCAL
+                  if topic in (conv.TOPIC_FINAL_STATE, conv.TOPIC_INERTIA, conv.TOPIC_SUMMARY)
+                  else DurabilityPolicy.VOLATILE)
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=durability)
+
+
+# --- rosbag2 metadata: offered_qos_profiles YAML -----------------------------------
+
+_INFINITE = {"sec": 9223372036, "nsec": 854775807}
+
+
+def _duration(value) -> dict:
+    if isinstance(value, Duration):
+        ns = value.nanoseconds
+    else:
+        ns = int(getattr(value, "nanoseconds", 0))
+    if ns <= 0 or ns >= 9223372036854775807:
+        return dict(_INFINITE)
+    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+
+def _policy_name(policy) -> str:
+    name = getattr(policy, "name", str(policy)).lower()
+    return {"system_default": "system_default"}.get(name, name)
+
+
+def profile_dict(profile: QoSProfile) -> dict:
+    """One QoS profile as rosbag2 (Jazzy) writes it in offered_qos_profiles."""
+    return {
+        "history": _policy_name(profile.history),
+        "depth": int(profile.depth),
+        "reliability": _policy_name(profile.reliability),
+        "durability": _policy_name(profile.durability),
+        "deadline": _duration(profile.deadline),
+        "lifespan": _duration(profile.lifespan),
+        "liveliness": _policy_name(profile.liveliness),
+        "liveliness_lease_duration": _duration(profile.liveliness_lease_duration),
+        "avoid_ros_namespace_conventions": bool(profile.avoid_ros_namespace_conventions),
+    }
+
+
+def offered_qos_yaml(profiles) -> str:
+    """The YAML text of a list of offered QoS profiles (rosbag2 convention)."""
+    import yaml
+    return yaml.safe_dump([profile_dict(p) for p in profiles], sort_keys=False)
+
+
+def profile_from_dict(data: dict) -> QoSProfile:
+    """Inverse of `profile_dict` (for replay: offer what was recorded)."""
+    history = HistoryPolicy.KEEP_ALL if str(data.get("history")) == "keep_all" \
+        else HistoryPolicy.KEEP_LAST
+    reliability = ReliabilityPolicy.BEST_EFFORT if str(data.get("reliability")) == \
+        "best_effort" else ReliabilityPolicy.RELIABLE
+    durability = DurabilityPolicy.TRANSIENT_LOCAL if str(data.get("durability")) == \
+        "transient_local" else DurabilityPolicy.VOLATILE
+    depth = int(data.get("depth", TRAJECTORY_DEPTH) or TRAJECTORY_DEPTH)
+    return QoSProfile(history=history, depth=depth, reliability=reliability,
+                      durability=durability, liveliness=LivelinessPolicy.AUTOMATIC)
