@@ -1,0 +1,303 @@
+"""Gas-surface interaction in free-molecular flow (physics spec section 5).
+
+Facet laws, per unit rho_gas u^2, for a unit flow direction e in the body
+frame and a facet of outward normal n, area dS and centroid r:
+
+    specular:  df = -2 (n.e)^2 n dS
+    diffuse:   df = -(n.e) (e - (2/3) n) dS
+
+summed over the facets that face the flow (n.e < 0) and, with
+self-shadowing, whose upstream ray (from the centroid towards -e) leaves the
+body without hitting it again. Torque M = sum r x df about the centre of mass.
+
+Because rho u^2 factors out, force and torque depend on the attitude only
+through e in the body frame. `DirectionTable` tabulates both interactions'
+coefficients on an equi-angular cube map of body-frame directions (computed
+once per shape at D = 1 m: force scales as D^2, torque as D^3), cached on disk
+under the mesh's content hash, and interpolated bilinearly by a compiled
+kernel (`table_coefficients`) inside the integrator.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import weakref
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+from .body import Body
+
+INTERACTIONS = ("specular", "diffuse")
+TABLE_VERSION = 1
+DEFAULT_TABLE_RESOLUTION = 32     # cells per cube-face edge
+RAY_BATCH = 400_000               # rays per embree call while tabulating
+SHADOW_RAY_OFFSET = 1e-5          # ray start offset off the facet, in units of D
+# column blocks of a table row: specular force, torque, diffuse force, torque
+_COLUMNS = {"specular": 0, "diffuse": 6}
+
+_intersectors: "weakref.WeakKeyDictionary[Body, object]" = weakref.WeakKeyDictionary()
+
+
+def check_interaction(interaction: str) -> str:
+    if interaction not in INTERACTIONS:
+        raise ValueError(f"unknown interaction {interaction!r} "
+                         f"(choose from {', '.join(INTERACTIONS)})")
+    return interaction
+
+
+def _unit(direction) -> np.ndarray:
+    d = np.asarray(direction, dtype=float).reshape(3)
+    norm = float(np.linalg.norm(d))
+    if not (math.isfinite(norm) and norm > 0.0):
+        raise ValueError(f"flow direction must be a finite non-zero 3-vector, got {direction!r}")
+    return d / norm
+
+
+def _intersector(body: Body):
+    ray = _intersectors.get(body)
+    if ray is None:
+        ray = body.trimesh().ray
+        _intersectors[body] = ray
+    return ray
+
+
+def _shadowed_rays(body: Body, facets: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """True where the upstream ray of facet facets[i] against directions[i] hits the body.
+
+    Rays start slightly off the facet, along its normal and upstream: embree
+    works in single precision, and a ray starting exactly on the surface at a
+    grazing angle would otherwise "hit" its own facet or a neighbour.
+    """
+    if len(facets) == 0:
+        return np.zeros(0, dtype=bool)
+    upstream = -np.asarray(directions, dtype=float)
+    offset = SHADOW_RAY_OFFSET * body.size
+    origins = body.centroids[facets] + offset * (body.normals[facets] + upstream)
+    return np.asarray(_intersector(body).intersects_any(origins, upstream), dtype=bool)
+
+
+def lit_facets(body: Body, direction, shadowing: bool = True) -> np.ndarray:
+    """Boolean mask of the facets that receive gas from body-frame direction e."""
+    d = _unit(direction)
+    lit = body.normals @ d < 0.0
+    if shadowing:
+        facing = np.flatnonzero(lit)
+        lit[facing[_shadowed_rays(body, facing, np.broadcast_to(d, (len(facing), 3)))]] = False
+    return lit
+
+
+def _facet_laws(normals, areas, centroids, d):
+    """(specular force, torque, diffuse force, torque) of the given facets."""
+    cos = normals @ d                          # n.e < 0 for every given facet
+    spec = (-2.0 * cos * cos * areas)[:, None] * normals
+    diff = (-cos * areas)[:, None] * (d[None, :] - (2.0 / 3.0) * normals)
+    return (spec.sum(axis=0), np.cross(centroids, spec).sum(axis=0),
+            diff.sum(axis=0), np.cross(centroids, diff).sum(axis=0))
+
+
+def facet_sum(body: Body, direction, interaction: str, shadowing: bool = True):
+    """Direct facet sum: (force, torque) per unit rho u^2, body frame, SI at the body's D."""
+    check_interaction(interaction)
+    d = _unit(direction)
+    lit = lit_facets(body, d, shadowing)
+    fs, ms, fd, md = _facet_laws(body.normals[lit], body.areas[lit], body.centroids[lit], d)
+    return (fs, ms) if interaction == "specular" else (fd, md)
+
+
+# -- cube map -------------------------------------------------------------
+# face k: major axis AXES[k][0] with sign SIGNS[k]; (a, b) along AXES[k][1:]
+_FACE_AXES = np.array([[0, 1, 2], [0, 1, 2], [1, 2, 0], [1, 2, 0], [2, 0, 1], [2, 0, 1]])
+_FACE_SIGNS = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+
+
+def cube_map_directions(resolution: int) -> np.ndarray:
+    """Unit node directions, shape (6, n+1, n+1, 3), equi-angular spacing."""
+    n = int(resolution)
+    t = np.tan(np.linspace(-math.pi / 4.0, math.pi / 4.0, n + 1))
+    a, b = np.meshgrid(t, t, indexing="ij")
+    out = np.empty((6, n + 1, n + 1, 3))
+    for face in range(6):
+        k, i, j = _FACE_AXES[face]
+        out[face, :, :, k] = _FACE_SIGNS[face]
+        out[face, :, :, i] = a
+        out[face, :, :, j] = b
+    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
+
+@njit(cache=True, fastmath=False)
+def table_coefficients(table, d0, d1, d2, column, out):
+    """Bilinear cube-map lookup: out[0:3] force, out[3:6] torque per rho u^2 (D = 1).
+
+    `table` has shape (6, n+1, n+1, 12); `column` is 0 (specular) or 6 (diffuse).
+    """
+    n = table.shape[1] - 1
+    a0 = abs(d0)
+    a1 = abs(d1)
+    a2 = abs(d2)
+    if a0 >= a1 and a0 >= a2:
+        face = 0 if d0 > 0.0 else 1
+        major, ca, cb = a0, d1, d2
+    elif a1 >= a2:
+        face = 2 if d1 > 0.0 else 3
+        major, ca, cb = a1, d2, d0
+    else:
+        face = 4 if d2 > 0.0 else 5
+        major, ca, cb = a2, d0, d1
+    scale = n / (math.pi / 2.0)
+    ga = (math.atan(ca / major) + math.pi / 4.0) * scale
+    gb = (math.atan(cb / major) + math.pi / 4.0) * scale
+    ia = min(max(int(ga), 0), n - 1)
+    ib = min(max(int(gb), 0), n - 1)
+    fa = ga - ia
+    fb = gb - ib
+    w00 = (1.0 - fa) * (1.0 - fb)
+    w10 = fa * (1.0 - fb)
+    w01 = (1.0 - fa) * fb
+    w11 = fa * fb
+    for c in range(6):
+        out[c] = (w00 * table[face, ia, ib, column + c]
+                  + w10 * table[face, ia + 1, ib, column + c]
+                  + w01 * table[face, ia, ib + 1, column + c]
+                  + w11 * table[face, ia + 1, ib + 1, column + c])
+
+
+def default_cache_directory() -> Path:
+    root = os.environ.get("METEOROT_CACHE")
+    if root:
+        return Path(root)
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "meteorot_ros"
+
+
+def _unit_facets(body: Body):
+    s = body.size
+    return body.normals, body.areas / (s * s), body.centroids / s
+
+
+def _lit_masks(body: Body, directions: np.ndarray, shadowing: bool) -> np.ndarray:
+    """(F, K) boolean: facet f receives gas from direction k."""
+    masks = body.normals @ directions.T < 0.0
+    if shadowing:
+        facet_idx, dir_idx = np.nonzero(masks)
+        hit = _shadowed_rays(body, facet_idx, directions[dir_idx])
+        masks[facet_idx[hit], dir_idx[hit]] = False
+    return masks
+
+
+def tabulate(body: Body, directions: np.ndarray, shadowing: bool) -> np.ndarray:
+    """Direct facet sums of the unit-size body for many directions: (N, 12).
+
+    Vectorised over directions: with c = n.e and w = lit * c * dS,
+    specular F = -2 N^T (c w), M = -2 (r x n)^T (c w);
+    diffuse F = -(sum w) e + (2/3) N^T w, M = -(R^T w) x e + (2/3) (r x n)^T w.
+    """
+    normals, areas, centroids = _unit_facets(body)
+    moment_arms = np.cross(centroids, normals)
+    directions = np.asarray(directions, dtype=float).reshape(-1, 3)
+    out = np.empty((len(directions), 12))
+    batch = max(1, RAY_BATCH // max(1, body.facet_count // 2))
+    for start in range(0, len(directions), batch):
+        d = directions[start:start + batch]
+        lit = _lit_masks(body, d, shadowing)
+        cos = normals @ d.T                                    # (F, K)
+        w = np.where(lit, cos, 0.0) * areas[:, None]
+        cw = cos * w
+        sl = slice(start, start + len(d))
+        out[sl, 0:3] = -2.0 * (normals.T @ cw).T
+        out[sl, 3:6] = -2.0 * (moment_arms.T @ cw).T
+        out[sl, 6:9] = -w.sum(axis=0)[:, None] * d + (2.0 / 3.0) * (normals.T @ w).T
+        out[sl, 9:12] = (-np.cross((centroids.T @ w).T, d)
+                         + (2.0 / 3.0) * (moment_arms.T @ w).T)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class DirectionTable:
+    """Force and torque coefficients of one shape over body-frame flow directions."""
+
+    content_hash: str
+    shadowing: bool
+    resolution: int
+    values: np.ndarray          # (6, n+1, n+1, 12), unit size (D = 1 m)
+
+    @classmethod
+    def build(cls, body: Body, shadowing: bool = True,
+              resolution: int = DEFAULT_TABLE_RESOLUTION) -> "DirectionTable":
+        nodes = cube_map_directions(resolution)
+        values = tabulate(body, nodes.reshape(-1, 3), shadowing).reshape(
+            nodes.shape[:3] + (12,))
+        return cls(body.content_hash, bool(shadowing), int(resolution),
+                   np.ascontiguousarray(values))
+
+    @classmethod
+    def for_body(cls, body: Body, shadowing: bool = True, cache_dir=None,
+                 resolution: int = DEFAULT_TABLE_RESOLUTION) -> "DirectionTable":
+        """The body's table from the disk cache, building and storing it if missing."""
+        cache = Path(cache_dir) if cache_dir is not None else default_cache_directory()
+        name = (f"{body.content_hash[:40]}_n{resolution}_"
+                f"{'shadow' if shadowing else 'noshadow'}_v{TABLE_VERSION}.npy")
+        path = cache / name
+        if path.is_file():
+            try:
+                values = np.load(path, allow_pickle=False)
+                if values.shape == (6, resolution + 1, resolution + 1, 12):
+                    return cls(body.content_hash, bool(shadowing), int(resolution), values)
+            except (OSError, ValueError):
+                pass                           # corrupt cache entry: rebuild it
+        table = cls.build(body, shadowing, resolution)
+        cache.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=cache, suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as handle:
+                np.save(handle, table.values, allow_pickle=False)
+            os.replace(tmp, path)              # atomic: concurrent workers never see half a file
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+        return table
+
+    def evaluate(self, direction, interaction: str, size: float = 1.0):
+        """Interpolated (force, torque) per unit rho u^2 for a body of diameter `size`."""
+        column = _COLUMNS[check_interaction(interaction)]
+        d = _unit(direction)
+        out = np.empty(6)
+        table_coefficients(self.values, d[0], d[1], d[2], column, out)
+        return out[:3] * size ** 2, out[3:] * size ** 3
+
+
+def table_error(body: Body, table: DirectionTable, interaction: str, directions) -> dict:
+    """RMS and max error of the table against the direct facet sum.
+
+    Errors are |M_table - M_direct| (and likewise for F) over the given
+    directions, relative to the RMS of |M_direct| (|F_direct|).
+    """
+    directions = np.asarray(directions, dtype=float).reshape(-1, 3)
+    directions = directions / np.linalg.norm(directions, axis=1, keepdims=True)
+    direct = tabulate(body, directions, table.shadowing)
+    column = _COLUMNS[check_interaction(interaction)]
+    out = np.empty(6)
+    approx = np.empty((len(directions), 6))
+    for k, d in enumerate(directions):
+        table_coefficients(table.values, d[0], d[1], d[2], column, out)
+        approx[k] = out
+    exact = direct[:, column:column + 6]
+    result = {}
+    for label, sl in (("force", slice(0, 3)), ("torque", slice(3, 6))):
+        err = np.linalg.norm(approx[:, sl] - exact[:, sl], axis=1)
+        scale = math.sqrt(float(np.mean(np.sum(exact[:, sl] ** 2, axis=1))))
+        result[f"{label}_rms"] = math.sqrt(float(np.mean(err ** 2))) / scale
+        result[f"{label}_max"] = float(err.max()) / scale
+    return result
+
+
+def fibonacci_directions(count: int) -> np.ndarray:
+    """Quasi-uniform unit vectors on the sphere (golden-angle spiral)."""
+    k = np.arange(count) + 0.5
+    z = 1.0 - 2.0 * k / count
+    phi = k * math.pi * (3.0 - math.sqrt(5.0))
+    rho = np.sqrt(1.0 - z * z)
+    return np.column_stack([rho * np.cos(phi), rho * np.sin(phi), z])
