@@ -560,7 +560,8 @@ class BagWriter:
             normalized = msgdefs.normalize_msgtype(msgtype)
         except msgdefs.MessageDefinitionError as exc:
             raise BagError(f"topic {name!r}: {exc}") from None
-        if type_hash and not _HASH_RE.match(str(type_hash)):
+        type_hash = _hash_text(type_hash)
+        if type_hash and not _HASH_RE.match(type_hash):
             raise BagError(f"topic {name!r}: type hash {type_hash!r} is not 'RIHS01_' "
                            f"followed by 64 lowercase hex digits")
         qos = _parse_qos_yaml(offered_qos_profiles_yaml, name)
@@ -663,6 +664,21 @@ class BagWriter:
             info = self._metadata()
             self._file.finish(_dump_yaml(info).strip())
             _write_metadata_file(self._folder, info)
+
+
+def _hash_text(type_hash: Any) -> str:
+    """A type hash as text: '' / None, 'RIHS01_...' or an object with rclpy
+    TypeHash's ``version`` and ``value`` (bytes); an unset one gives ''."""
+    if type_hash is None:
+        return ""
+    if isinstance(type_hash, str):
+        return type_hash.strip()
+    version, value = getattr(type_hash, "version", None), getattr(type_hash, "value", None)
+    if isinstance(version, int) and isinstance(value, (bytes, bytearray)):
+        if version != 1 or not any(value):
+            return ""
+        return f"RIHS01_{bytes(value).hex()}"
+    return str(type_hash).strip()
 
 
 def _check_time(value: Any, what: str, topic: str) -> int:
