@@ -489,6 +489,7 @@ class BagWriter:
         self._lock = threading.Lock()
         self._writing: set[int] = set()     # thread ids inside write()/add_topic()
         self._close_pending = False
+        self._after_close: list = []
         self._closed = False
         self._file = _McapFile(self._folder / self._file_name, chunk_size,
                                _COMPRESSION[compression], fsync=fsync)
@@ -538,8 +539,12 @@ class BagWriter:
 
     def _leave(self, ident: int) -> None:
         self._writing.discard(ident)
-        if self._close_pending and not self._writing and not self._closed:
+        if self._close_pending and not self._writing:
+            self._close_pending = False
             self.close()
+            then, self._after_close = self._after_close, []
+            for callback in then:
+                callback()          # e.g. the chained signal action; may raise
 
     def add_topic(self, name: str, msgtype: str, offered_qos_profiles_yaml: str = "",
                   type_hash: str = "", *, message_definition: str | None = None) -> None:
@@ -647,6 +652,20 @@ class BagWriter:
                   for t in self._topics.values()]
         return _metadata_dict([self._file.file_entry(self._file_name)], topics, self._custom)
 
+    def request_close(self, then=None) -> bool:
+        """Close now and return True -- or, when called from a signal handler
+        that interrupted write()/add_topic() of this same thread, close as
+        soon as that call has finished, run ``then()`` after it and return
+        False.  (A signal handler should not raise inside write(): the MCAP
+        writer would be left mid-record; install_signal_close uses this.)"""
+        if not self._closed and threading.get_ident() in self._writing:
+            self._close_pending = True
+            if then is not None:
+                self._after_close.append(then)
+            return False
+        self.close()
+        return True
+
     def close(self) -> None:
         """Write the summary, footer and metadata.yaml.  Idempotent; safe from
         a signal handler (deferred to the end of an interrupted write())."""
@@ -703,18 +722,20 @@ def install_signal_close(writer: BagWriter,
     previous: dict[int, Any] = {}
 
     def handler(signum, frame):
-        writer.close()
-        deferred = not writer.closed          # close waits for the interrupted write()
-        old = previous.get(signum, signal.SIG_DFL)
-        if callable(old):
-            old(signum, frame)
-        elif old == signal.SIG_IGN:
-            return
-        elif deferred:
-            raise SystemExit(128 + signum)    # unwinds through write(), which closes
-        else:
-            signal.signal(signum, signal.SIG_DFL)
-            os.kill(os.getpid(), signum)
+        def chain() -> None:
+            old = previous.get(signum, signal.SIG_DFL)
+            if callable(old):
+                old(signum, frame)          # SIGINT's default raises KeyboardInterrupt
+            elif old == signal.SIG_IGN:
+                return
+            else:                           # SIG_DFL (or None): die by the signal
+                signal.signal(signum, signal.SIG_DFL)
+                os.kill(os.getpid(), signum)
+
+        # closed now -> chain now; else the interrupted write() closes and
+        # then chains, so nothing is raised while the MCAP writer is mid-record
+        if writer.request_close(then=chain):
+            chain()
 
     for signum in signals:
         previous[signum] = signal.signal(signum, handler)
