@@ -21,7 +21,6 @@
 
 from __future__ import annotations
 
-from rclpy.duration import Duration
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
 
@@ -83,46 +82,7 @@ def recorder_qos(topic: str) -> QoSProfile:
                       durability=durability)
 
 
-# --- rosbag2 metadata: offered_qos_profiles YAML -----------------------------------
-
-_INFINITE = {"sec": 9223372036, "nsec": 854775807}
-
-
-def _duration(value) -> dict:
-    if isinstance(value, Duration):
-        ns = value.nanoseconds
-    else:
-        ns = int(getattr(value, "nanoseconds", 0))
-    if ns <= 0 or ns >= 9223372036854775807:
-        return dict(_INFINITE)
-    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
-
-
-def _policy_name(policy) -> str:
-    name = getattr(policy, "name", str(policy)).lower()
-    return {"system_default": "system_default"}.get(name, name)
-
-
-def profile_dict(profile: QoSProfile) -> dict:
-    """One QoS profile as rosbag2 (Jazzy) writes it in offered_qos_profiles."""
-    return {
-        "history": _policy_name(profile.history),
-        "depth": int(profile.depth),
-        "reliability": _policy_name(profile.reliability),
-        "durability": _policy_name(profile.durability),
-        "deadline": _duration(profile.deadline),
-        "lifespan": _duration(profile.lifespan),
-        "liveliness": _policy_name(profile.liveliness),
-        "liveliness_lease_duration": _duration(profile.liveliness_lease_duration),
-        "avoid_ros_namespace_conventions": bool(profile.avoid_ros_namespace_conventions),
-    }
-
-
-def offered_qos_yaml(profiles) -> str:
-    """The YAML text of a list of offered QoS profiles (rosbag2 convention)."""
-    import yaml
-    return yaml.safe_dump([profile_dict(p) for p in profiles], sort_keys=False)
-
+# --- replay: offer what was recorded -------------------------------------------
 
 def profile_from_dict(data: dict) -> QoSProfile:
     """Inverse of `profile_dict` (for replay: offer what was recorded)."""

@@ -1,0 +1,40 @@
+# ROS 2 parameter file of the `simulator` node (meteorot_ros).
+#   ros2 run meteorot_ros simulator --ros-args --params-file config/simulator.yaml
+#   meteorot run --config config/simulator.yaml
+# The key `/**/simulator` is the node name `simulator` in any namespace, so
+# shards started in their own namespaces (/shard_0/simulator, ...) read it too.
+# Every parameter is declared with a descriptor (ranges; read-only unless
+# noted) and validated at start-up: a bad value is refused, naming it.
+/**/simulator:
+  ros__parameters:
+    # configuration (physics spec sections 2-5)
+    gas_model: M2002-050          # M2002-050 | M2002-002 | J1995-100
+    interaction: diffuse          # diffuse | specular
+    size: 0.01                    # D, equal-volume diameter [m]
+    density: 1600.0               # [kg m^-3]
+    shadowing: true
+    comet: encke
+    shape_sets: [clay, fragments, gravel]
+    shapes_directory: ""          # "": the package's shapes/
+    shape: ""                     # one mesh for every meteoroid instead of the sets
+    # population: meteoroid i derives from (seed, i); shards take disjoint
+    # [first_index, first_index + count) ranges of the same seed
+    count: 100
+    first_index: 0
+    seed: 1
+    # streams (docs/ros-interface.md)
+    sample_interval: 60.0         # sim seconds between trajectory samples (0: none)
+    marker_every: 10              # a Marker every N samples (0: none)
+    marker_triangles: 200         # facets of the decimated marker mesh
+    max_publish_rate: 2000.0      # trajectory messages per wall second (may change at run time)
+    trajectory_depth: 1000        # KEEP_LAST depth of the trajectory streams
+    publish_clock: true
+    # execution
+    workers: 1                    # integrator processes
+    wait_for_subscribers: 1       # final-state subscribers to wait for (0: none)
+    subscriber_timeout: 60.0      # [s]
+    ack_timeout: 60.0             # [s] for every subscriber to acknowledge at the end
+    rtol: 0.0                     # integrator relative tolerance (0: integrator default)
+    max_time: 0.0                 # flight time limit [s] (0: integrator default)
+    max_steps: 0                  # step limit (0: integrator default)
+    exit_when_done: true

@@ -1,0 +1,136 @@
+"""`meteorot stats BAG`: the population statistics from a bag alone.
+
+Reads the final-state messages of a recorded bag (a rosbag2 folder or a bare
+.mcap, complete or cut short by a killed recorder), decodes them with the
+same conversions as the live statistics node and computes the same summary
+(`statistics_node.summarize`, i.e. `core.statistics`), so the numbers equal
+the live ones. No ROS graph is needed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+
+def register(subparsers):
+    p = subparsers.add_parser("stats", help="population statistics from a recorded bag",
+                              description=__doc__.split("\n\n")[1])
+    p.add_argument("bag", metavar="BAG", help="bag folder (or .mcap file)")
+    p.add_argument("--json", metavar="FILE", help="write the summary as JSON")
+    p.add_argument("--plots", metavar="DIR", help="draw the histograms into DIR")
+    p.add_argument("--n-bootstrap", type=int, default=None,
+                   help="bootstrap resamples (default: what the recorder used, else 1000)")
+    p.add_argument("--bootstrap-seed", type=int, default=0)
+    p.set_defaults(func=stats_command)
+
+
+def bag_statistics(bag, *, n_bootstrap=None, seed: int = 0):
+    """(summaries {label: dict}, final states, markers) of a bag."""
+    from meteorot_ros.core.bag import BagError
+    from meteorot_ros.ros.statistics_node import final_states_from_bag, summarize
+    path = Path(bag)
+    if not path.exists():
+        raise ValueError(f"bag {bag}: no such file or folder")
+    try:
+        states, markers = final_states_from_bag(path)
+    except BagError as exc:
+        raise ValueError(f"bag {bag}: {exc}") from None
+    if n_bootstrap is None:
+        n_bootstrap = recorded_bootstrap(path)
+    return summarize(states, n_bootstrap=n_bootstrap, seed=seed), states, markers
+
+
+def recorded_bootstrap(bag) -> int:
+    """n_bootstrap of the last summary the recorder wrote into the bag (else 1000)."""
+    from rclpy.serialization import deserialize_message
+    from meteorot_ros.core.bag import read_bag
+    from meteorot_ros.ros import conversions as conv
+    n = 1000
+    for record in read_bag(bag, topics=[conv.TOPIC_SUMMARY]):
+        summaries, _ = conv.summary_from_msg(deserialize_message(record.data,
+                                                                 conv.DiagnosticArray))
+        for values in summaries.values():
+            if "n_bootstrap" in values:
+                n = int(values["n_bootstrap"])
+    return n
+
+
+def _fmt(value, err=None) -> str:
+    if isinstance(value, float):
+        text = "nan" if math.isnan(value) else f"{value:.4g}"
+        if err is not None and isinstance(err, float) and math.isfinite(err):
+            text += f" +- {err:.2g}"
+        return text
+    return str(value)
+
+
+ROWS = (("released", "n_released", None), ("ejected", "n_ejected", None),
+        ("fell back", "n_fell_back", None), ("no lift-off", "n_no_liftoff", None),
+        ("failed / limits", None, None),
+        ("median f [Hz]", "f_median", "f_median_err"),
+        ("f -2 sigma [Hz]", "f_low", "f_low_err"), ("f +2 sigma [Hz]", "f_high", "f_high_err"),
+        ("median v_ej [m/s]", "v_median", "v_median_err"), ("xi", "xi", "xi_err"),
+        ("Delta_f [%]", "delta_f", "delta_f_err"),
+        ("median tumbling [deg]", "tumbling_median", "tumbling_median_err"),
+        ("LAM fraction", "lam_fraction", "lam_fraction_err"),
+        ("median angle(L, flow) [deg]", "l_flow_median", "l_flow_median_err"),
+        ("median E_rot/E_trans", "energy_ratio_median", "energy_ratio_median_err"),
+        ("median stress [Pa]", "stress_median", "stress_median_err"))
+
+
+def format_summaries(summaries: dict) -> str:
+    lines = []
+    for label, values in summaries.items():
+        lines.append(f"  {label}")
+        for title, key, err in ROWS:
+            if key is None:
+                n = sum(int(values.get(k, 0)) for k in ("n_step_limit", "n_time_limit",
+                                                        "n_failed"))
+                lines.append(f"    {title:<30} {n}")
+                continue
+            if key in values:
+                lines.append(f"    {title:<30} {_fmt(values[key], values.get(err))}")
+        sets = sorted(k[len("f_median_"):] for k in values
+                      if k.startswith("f_median_") and not k.endswith("_err"))
+        for name in sets:
+            lines.append(f"    {'median f ' + name + ' [Hz]':<30} "
+                         f"{_fmt(values[f'f_median_{name}'], values.get(f'f_median_{name}_err'))}"
+                         f"  (N = {values.get(f'n_ejected_{name}', '?')})")
+    return "\n".join(lines) if lines else "  (no final states)"
+
+
+def render_plots(bag, out_dir, *, n_bootstrap=None, seed: int = 0) -> list:
+    """The campaign figures (core.plots) of the population in a bag."""
+    import pandas as pd
+    from meteorot_ros.core import plots, statistics
+    from meteorot_ros.ros.statistics_node import final_states_from_bag
+    states, _ = final_states_from_bag(bag)
+    if not states:
+        return []
+    if n_bootstrap is None:
+        n_bootstrap = recorded_bootstrap(bag)
+    states = sorted(states, key=lambda s: (s.meteoroid_id, s.seed))
+    frame = pd.DataFrame([s.as_row() for s in states])
+    summaries = statistics.summarize_all(states, n_bootstrap=n_bootstrap, seed=seed)
+    fits = statistics.fit_asymmetry_law(summaries)
+    return plots.render_all(frame, summaries, fits, out_dir)
+
+
+def stats_command(args) -> int:
+    summaries, states, markers = bag_statistics(args.bag, n_bootstrap=args.n_bootstrap,
+                                                seed=args.bootstrap_seed)
+    announced = sum(m.count for m in markers.values())
+    print(f"{args.bag}: {len(states)} final states"
+          f"{f' of {announced} announced by {len(markers)} simulator(s)' if markers else ''}")
+    print(format_summaries(summaries))
+    if args.json:
+        from meteorot_ros.ros.statistics_node import write_summary_file
+        write_summary_file(args.json, summaries, meteoroids=len(states))
+        print(f"summary: {args.json}")
+    if args.plots:
+        paths = render_plots(args.bag, args.plots, n_bootstrap=args.n_bootstrap,
+                             seed=args.bootstrap_seed)
+        print(f"plots: {', '.join(str(p) for p in paths) or '(none)'}")
+    return 0

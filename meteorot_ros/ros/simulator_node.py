@@ -1,0 +1,502 @@
+"""The `simulator` node: integrates a population of ejections and streams it.
+
+Parameters (declared with descriptors, read-only where a change mid-run
+makes no sense, loaded from config/simulator.yaml) pick the configuration
+(gas model, interaction, size, comet, shapes), the population (size `count`,
+`first_index`, campaign `seed`) and the streams (`sample_interval` of
+simulation time between trajectory samples, `max_publish_rate`). Meteoroid
+i of the population is derived from (seed, i) alone (see `members`), so a
+population split into shards over several simulators -- possibly on other
+hosts -- gives the same meteoroids as one simulator.
+
+For each meteoroid, in index order, it publishes (docs/ros-interface.md):
+InertiaStamped at release; Odometry, WrenchStamped and /clock every
+`sample_interval` s of sim time (plus release and end), a Marker every
+`marker_every` samples; the final state when the flight ends. Each flight
+starts at its own sim-time offset, the end of the previous one, so /clock is
+monotonic. After the last meteoroid, a population_complete status with the
+number of messages published per topic, then it waits until every reliable
+subscriber has acknowledged everything.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import rclpy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+from rclpy.node import Node
+
+from meteorot_ros.ros import conversions as conv
+from meteorot_ros.ros import qos as qos_mod
+
+NODE_NAME = "simulator"
+
+
+def _descriptor(description, kind, *, read_only=True, int_range=None, float_range=None,
+                choices=None):
+    text = description + (f" (one of: {', '.join(choices)})" if choices else "")
+    d = ParameterDescriptor(description=text, type=kind, read_only=read_only)
+    if int_range is not None:
+        d.integer_range = [IntegerRange(from_value=int(int_range[0]),
+                                        to_value=int(int_range[1]), step=1)]
+    if float_range is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=float(float_range[0]),
+                                                     to_value=float(float_range[1]),
+                                                     step=0.0)]
+    return d
+
+
+def _gas_names():
+    try:
+        from meteorot_ros.core.gas import GAS_MODEL_NAMES
+        return tuple(GAS_MODEL_NAMES)
+    except ImportError:
+        return ("M2002-050", "M2002-002", "J1995-100")
+
+
+INTERACTIONS = ("specular", "diffuse")
+D, I, S, B, SA = (ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_INTEGER,
+                  ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_BOOL,
+                  ParameterType.PARAMETER_STRING_ARRAY)
+
+PARAMETERS = {
+    "gas_model": ("M2002-050", _descriptor("gas ejection model", S, choices=_gas_names())),
+    "interaction": ("diffuse", _descriptor("gas-surface interaction", S, choices=INTERACTIONS)),
+    "size": (0.01, _descriptor("meteoroid size D, equal-volume diameter [m]", D,
+                               float_range=(1e-5, 10.0))),
+    "density": (1600.0, _descriptor("bulk density [kg m^-3]", D, float_range=(1.0, 2.0e4))),
+    "shadowing": (True, _descriptor("facet self-shadowing", B)),
+    "comet": ("encke", _descriptor("comet preset", S, choices=("encke",))),
+    "shape_sets": (["clay", "fragments", "gravel"], _descriptor(
+        "shape sets to draw meteoroids from (folders of shapes_directory)", SA)),
+    "shapes_directory": ("", _descriptor(
+        "folder holding the shape sets (empty: the package's shapes/)", S)),
+    "shape": ("", _descriptor(
+        "one mesh file for every meteoroid instead of the shape sets (empty: shape sets)", S)),
+    "count": (10, _descriptor("number of meteoroids this simulator integrates", I,
+                              int_range=(0, 100_000_000))),
+    "first_index": (0, _descriptor(
+        "population index (and meteoroid id) of the first meteoroid: shards use "
+        "disjoint index ranges of one population", I, int_range=(0, 2**31 - 1))),
+    "seed": (1, _descriptor("campaign seed; meteoroid i derives from (seed, i)", I,
+                            int_range=(0, 2**31 - 1))),
+    "sample_interval": (60.0, _descriptor(
+        "simulation time between trajectory samples [s] (0: no trajectory streams)", D,
+        float_range=(0.0, 1.0e7))),
+    "marker_every": (10, _descriptor("publish a Marker every N trajectory samples (0: never)",
+                                     I, int_range=(0, 1_000_000))),
+    "marker_triangles": (200, _descriptor("facets of the decimated marker mesh", I,
+                                          int_range=(4, 100_000))),
+    "max_publish_rate": (2000.0, _descriptor(
+        "cap on messages per second of wall clock over all trajectory streams", D,
+        read_only=False, float_range=(1.0, 1.0e6))),
+    "trajectory_depth": (qos_mod.TRAJECTORY_DEPTH, _descriptor(
+        "KEEP_LAST depth of the trajectory streams", I, int_range=(1, 1_000_000))),
+    "workers": (1, _descriptor("integrator processes (1: in this process)", I,
+                               int_range=(1, 256))),
+    "publish_clock": (True, _descriptor("publish /clock (sim time)", B)),
+    "wait_for_subscribers": (1, _descriptor(
+        "wait for this many final-state subscribers before starting (0: do not wait)", I,
+        int_range=(0, 1000))),
+    "subscriber_timeout": (60.0, _descriptor(
+        "seconds to wait for them before refusing to start", D, float_range=(0.0, 86400.0))),
+    "ack_timeout": (60.0, _descriptor(
+        "seconds to wait at the end for every reliable subscriber to acknowledge", D,
+        float_range=(0.0, 86400.0))),
+    "rtol": (0.0, _descriptor(
+        "relative tolerance of the integrator's step control (0: its default)", D,
+        float_range=(0.0, 1e-2))),
+    "max_time": (0.0, _descriptor(
+        "flight time limit [s] (0: the integrator's default)", D, float_range=(0.0, 1e12))),
+    "max_steps": (0, _descriptor("step limit (0: the integrator's default)", I,
+                                 int_range=(0, 2**62))),
+    "exit_when_done": (True, _descriptor("end the node after the population", B)),
+}
+
+
+@dataclass
+class MemberResult:
+    """One integrated meteoroid, as the publisher needs it."""
+
+    index: int
+    state: object                       # FinalState
+    samples: list                       # TrajectorySample, sample_interval apart
+    mass: float
+    inertia: tuple
+    mesh: tuple                         # decimated (vertices, faces) for the Marker
+
+
+def validate(values: dict) -> None:
+    """Refuse bad values with a message that names the parameter."""
+    if values["gas_model"] not in _gas_names():
+        raise ValueError(f"parameter 'gas_model': {values['gas_model']!r} is not one of "
+                         f"{', '.join(_gas_names())}")
+    if values["interaction"] not in INTERACTIONS:
+        raise ValueError(f"parameter 'interaction': {values['interaction']!r} is not one of "
+                         f"{', '.join(INTERACTIONS)}")
+    for name in ("size", "density"):
+        if not (math.isfinite(values[name]) and values[name] > 0.0):
+            raise ValueError(f"parameter {name!r} must be positive, got {values[name]!r}")
+    if values["shape"]:
+        if not Path(values["shape"]).is_file():
+            raise ValueError(f"parameter 'shape': no such mesh file {values['shape']!r}")
+    elif not values["shape_sets"]:
+        raise ValueError("parameter 'shape_sets' is empty and no 'shape' is given")
+    if values["shapes_directory"] and not Path(values["shapes_directory"]).is_dir():
+        raise ValueError(f"parameter 'shapes_directory': no such folder "
+                         f"{values['shapes_directory']!r}")
+
+
+# --- the population: meteoroid i from (seed, i) --------------------------------------
+
+def _comet(params):
+    from meteorot_ros.core.comet import ENCKE
+    return ENCKE
+
+
+def _shape_files(params) -> list:
+    """Mesh files of the configured shape sets, as (shape_set, path), sorted."""
+    if params["shape"]:
+        return [("custom", Path(params["shape"]))]
+    from meteorot_ros.core import shapes
+    sets = shapes.shape_sets(params["shapes_directory"] or None)
+    files = []
+    for name in params["shape_sets"]:
+        if name not in sets:
+            raise ValueError(f"parameter 'shape_sets': no shape set {name!r} "
+                             f"(available: {', '.join(sorted(sets))})")
+        files += [(name, Path(p)) for p in sets[name]]
+    return files
+
+
+@dataclass(frozen=True)
+class Member:
+    """Meteoroid `index` of a population: everything eject() needs."""
+
+    index: int
+    seed: int                 # the meteoroid's own seed (recorded in its FinalState)
+    shape_set: str
+    shape_path: str
+    attitude: tuple           # (x, y, z, w) body -> comet at release
+    release: object           # ejection.Release
+
+
+_BODY_CACHE: dict = {}
+_SAMPLER_CACHE: dict = {}
+
+
+def _body(shape_set: str, path: str, size: float, density: float):
+    key = (shape_set, path, size, density)
+    if key not in _BODY_CACHE:
+        from meteorot_ros.core.body import load_body
+        _BODY_CACHE[key] = load_body(path, size, density, shape_set=shape_set)
+    return _BODY_CACHE[key]
+
+
+def _sampler(params):
+    from meteorot_ros.core.gas import gas_model
+    from meteorot_ros.core.orbit import KeplerOrbit, ReleaseSampler
+    key = (params["gas_model"], params["comet"])
+    if key not in _SAMPLER_CACHE:
+        comet = _comet(params)
+        orbit = KeplerOrbit.of(comet)
+        _SAMPLER_CACHE[key] = ReleaseSampler(orbit, gas_model(params["gas_model"]))
+    return _SAMPLER_CACHE[key]
+
+
+def member(params: dict, index: int, shape_files=None) -> Member:
+    """Meteoroid `index`: shape, attitude and release from (seed, index) alone."""
+    import numpy as np
+    from meteorot_ros.core import ejection
+    files = shape_files if shape_files is not None else _shape_files(params)
+    sequence = np.random.SeedSequence([int(params["seed"]), int(index)])
+    rng = np.random.default_rng(sequence)
+    shape_set, path = files[int(rng.integers(len(files)))]
+    attitude = tuple(float(v) for v in ejection.random_attitude(rng))
+    r_au, nu = _sampler(params).sample(rng)
+    meteoroid_seed = int(sequence.generate_state(1, dtype=np.uint32)[0])
+    return Member(index=int(index), seed=meteoroid_seed, shape_set=shape_set,
+                  shape_path=str(path), attitude=attitude,
+                  release=ejection.Release(r_au=r_au, true_anomaly=nu))
+
+
+def integrate_member(params: dict, index: int) -> MemberResult:
+    """Integrate meteoroid `index` of the population (also in a worker process)."""
+    import dataclasses
+    from meteorot_ros.core import ejection
+    from meteorot_ros.core.gas import gas_model
+    m = member(params, index)
+    body = _body(m.shape_set, m.shape_path, float(params["size"]), float(params["density"]))
+    settings = ejection.IntegratorSettings()
+    overrides = {}
+    if params["rtol"] > 0.0:
+        overrides["rtol"] = float(params["rtol"])
+    if params["max_time"] > 0.0:
+        overrides["max_time"] = float(params["max_time"])
+    if params["max_steps"] > 0:
+        overrides["max_steps"] = int(params["max_steps"])
+    if overrides:
+        settings = dataclasses.replace(settings, **overrides)
+    samples = []
+    interval = float(params["sample_interval"])
+    state = ejection.eject(body, _comet(params), gas_model(params["gas_model"]),
+                           params["interaction"], m.release, m.attitude,
+                           shadowing=bool(params["shadowing"]), settings=settings,
+                           meteoroid_id=int(index), seed=m.seed,
+                           sample_interval=interval if interval > 0.0 else None,
+                           on_sample=samples.append if interval > 0.0 else None)
+    mesh = conv.decimate_mesh(body.vertices, body.faces, int(params["marker_triangles"]))
+    return MemberResult(index=int(index), state=state, samples=samples, mass=float(body.mass),
+                        inertia=tuple(float(v) for v in body.inertia), mesh=mesh)
+
+
+class _Body:
+    """The few Body attributes conversions need, rebuilt from a MemberResult."""
+
+    def __init__(self, result: MemberResult):
+        self.mass = result.mass
+        self.inertia = result.inertia
+        self.vertices, self.faces = result.mesh
+
+
+class RateLimiter:
+    """Wall-clock token bucket: at most `rate` events per second on average."""
+
+    def __init__(self, rate: float, burst: float = 50.0):
+        self.rate = float(rate)
+        self.burst = float(burst)
+        self._tokens = self.burst
+        self._last = time.monotonic()
+
+    def take(self, n: int = 1, stop: threading.Event | None = None):
+        while True:
+            now = time.monotonic()
+            self._tokens = min(self.burst, self._tokens + (now - self._last) * self.rate)
+            self._last = now
+            if self._tokens >= n:
+                self._tokens -= n
+                return
+            wait = (n - self._tokens) / self.rate
+            if stop is not None and stop.wait(min(wait, 0.1)):
+                return
+            elif stop is None:
+                time.sleep(min(wait, 0.1))
+
+
+class SimulatorNode(Node):
+    def __init__(self, *, node_name: str = NODE_NAME, **kwargs):
+        super().__init__(node_name, **kwargs)
+        values = {}
+        for name, (default, descriptor) in PARAMETERS.items():
+            try:
+                self.declare_parameter(name, default, descriptor)
+            except Exception as exc:       # out of range, wrong type: name it
+                raise ValueError(f"parameter {name!r}: {exc}") from None
+            values[name] = self.get_parameter(name).value
+        validate(values)
+        self.params = values
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        depth = int(values["trajectory_depth"])
+        self.pubs = {}
+        topics = [conv.TOPIC_FINAL_STATE, conv.TOPIC_INERTIA]
+        if values["sample_interval"] > 0.0:
+            topics += [conv.TOPIC_ODOMETRY, conv.TOPIC_WRENCH]
+            if values["marker_every"] > 0:
+                topics.append(conv.TOPIC_MARKER)
+        if values["publish_clock"]:
+            topics.append(conv.TOPIC_CLOCK)
+        for topic in topics:
+            self.pubs[topic] = self.create_publisher(conv.TOPIC_TYPES[topic], topic,
+                                                     qos_mod.publisher_qos(topic, depth))
+        self.published = {topic: 0 for topic in topics}
+        self.limiter = RateLimiter(values["max_publish_rate"])
+        self.done = threading.Event()
+        self.error = None
+        self.progress = (0, int(values["count"]))
+        self.sim_time = 0.0
+
+    def _on_set_parameters(self, params):
+        for p in params:
+            if p.name == "max_publish_rate":
+                if not (p.value > 0.0):
+                    return SetParametersResult(successful=False,
+                                               reason="max_publish_rate must be > 0")
+                self.limiter.rate = float(p.value)
+        return SetParametersResult(successful=True)
+
+    # --- publishing ---------------------------------------------------------------
+
+    def _publish(self, topic, msg):
+        self.pubs[topic].publish(msg)
+        self.published[topic] += 1
+
+    def publish_member(self, result: MemberResult, offset: float, stop=None) -> float:
+        """Publish one meteoroid's streams; returns the sim time its flight ended."""
+        mid = result.state.meteoroid_id
+        body = _Body(result)
+        self._publish(conv.TOPIC_INERTIA, conv.body_to_inertia(body, mid, offset))
+        marker_every = int(self.params["marker_every"])
+        traj = conv.TOPIC_ODOMETRY in self.pubs
+        clock = conv.TOPIC_CLOCK in self.pubs
+        for k, sample in enumerate(result.samples if traj else ()):
+            if stop is not None and stop.is_set():
+                break
+            with_marker = marker_every > 0 and k % marker_every == 0
+            self.limiter.take(2 + int(clock) + int(with_marker), stop)
+            t = offset + sample.t
+            if clock:
+                self._publish(conv.TOPIC_CLOCK, conv.clock_msg(t))
+            self._publish(conv.TOPIC_ODOMETRY, conv.sample_to_odometry(sample, mid, offset))
+            self._publish(conv.TOPIC_WRENCH, conv.sample_to_wrench(sample, mid, offset))
+            if with_marker:
+                self._publish(conv.TOPIC_MARKER, conv.body_to_marker(
+                    body, mid, t, sample.position, sample.attitude, mesh=result.mesh))
+        flight = result.state.flight_time
+        end = offset + (flight if math.isfinite(flight) and flight > 0.0 else 0.0)
+        if clock and not traj:
+            self._publish(conv.TOPIC_CLOCK, conv.clock_msg(end))
+        self._publish(conv.TOPIC_FINAL_STATE, conv.final_state_to_msg(result.state, end))
+        self.sim_time = end
+        return end
+
+    def wait_for_subscribers(self, stop=None) -> None:
+        wanted = int(self.params["wait_for_subscribers"])
+        if wanted <= 0:
+            return
+        deadline = time.monotonic() + float(self.params["subscriber_timeout"])
+        while True:
+            counts = {t: p.get_subscription_count() for t, p in self.pubs.items()
+                      if t != conv.TOPIC_CLOCK}
+            if all(n >= wanted for n in counts.values()):
+                return
+            if time.monotonic() > deadline:
+                raise TimeoutError(
+                    f"waited {self.params['subscriber_timeout']} s for {wanted} "
+                    f"subscriber(s) (parameter wait_for_subscribers); matched: {counts}")
+            if stop is not None and stop.wait(0.02):
+                raise InterruptedError("stopped while waiting for subscribers")
+            if stop is None:
+                time.sleep(0.02)
+
+    def results(self, indices):
+        """MemberResults in index order (a process pool integrates ahead)."""
+        workers = int(self.params["workers"])
+        if workers <= 1:
+            for index in indices:
+                yield integrate_member(self.params, index)
+            return
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+        context = multiprocessing.get_context("spawn")   # never fork a DDS process
+        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+            futures = [pool.submit(integrate_member, self.params, i) for i in indices]
+            try:
+                for future in futures:
+                    yield future.result()
+            finally:
+                for future in futures:
+                    future.cancel()
+
+    def run_population(self, stop: threading.Event | None = None) -> None:
+        """Integrate and publish the whole population, then the marker."""
+        stop = stop or threading.Event()
+        try:
+            first, count = int(self.params["first_index"]), int(self.params["count"])
+            self.wait_for_subscribers(stop)
+            self.get_logger().info(
+                f"simulating meteoroids {first}..{first + count - 1} "
+                f"({self.params['gas_model']}, {self.params['interaction']}, "
+                f"D = {self.params['size']} m, seed {self.params['seed']})")
+            offset = 0.0
+            done = 0
+            for result in self.results(range(first, first + count)):
+                if stop.is_set():
+                    break
+                offset = self.publish_member(result, offset, stop)
+                done += 1
+                self.progress = (done, count)
+                self.get_logger().info(
+                    f"meteoroid {result.state.meteoroid_id}: {result.state.outcome}, "
+                    f"f = {result.state.spin_frequency:.4g} Hz, "
+                    f"v = {result.state.ejection_velocity:.4g} m/s [{done}/{count}]")
+            if not stop.is_set():
+                self.publish_complete(first, count, offset)
+        except BaseException as exc:
+            self.error = exc
+            raise
+        finally:
+            self.done.set()
+
+    def publish_complete(self, first: int, count: int, end_time: float) -> None:
+        published = dict(self.published)
+        published[conv.TOPIC_FINAL_STATE] += 1          # the marker itself
+        done = conv.PopulationComplete(
+            source=self.get_fully_qualified_name(), seed=int(self.params["seed"]),
+            first_index=first, count=count, published=published, end_time=end_time)
+        self._publish(conv.TOPIC_FINAL_STATE, conv.population_complete_msg(done))
+        self.wait_for_acks()
+
+    def wait_for_acks(self) -> bool:
+        """Block until every reliable subscriber acknowledged every message."""
+        timeout = float(self.params["ack_timeout"])
+        deadline = time.monotonic() + timeout
+        ok = True
+        for topic, pub in self.pubs.items():
+            left = max(0.0, deadline - time.monotonic())
+            if not pub.wait_for_all_acked(rclpy.duration.Duration(seconds=left)):
+                self.get_logger().warning(f"{topic}: not every message acknowledged "
+                                          f"within {timeout} s")
+                ok = False
+        return ok
+
+
+def main(args=None):
+    from rclpy.signals import SignalHandlerOptions
+    from meteorot_ros.ros.statistics_node import install_stop_signals
+    rclpy.init(args=args if args is not None else sys.argv,
+               signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    install_stop_signals(stop)
+    node = None
+    try:
+        try:
+            node = SimulatorNode()
+        except ValueError as exc:
+            print(f"simulator: error: {exc}", file=sys.stderr)
+            return 2
+        worker = threading.Thread(target=_run_quietly, args=(node, stop), daemon=True)
+        worker.start()
+        executor = rclpy.executors.SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+            if node.done.is_set() and node.params["exit_when_done"]:
+                break
+        worker.join(timeout=5.0)
+        if node.error is not None and not isinstance(node.error, InterruptedError):
+            print(f"simulator: error: {node.error}", file=sys.stderr)
+            return 1
+        return 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+def _run_quietly(node, stop):
+    try:
+        node.run_population(stop)
+    except BaseException:
+        pass
+
+
+if __name__ == "__main__":
+    sys.exit(main())

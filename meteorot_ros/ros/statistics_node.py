@@ -1,0 +1,386 @@
+"""The `statistics` node: aggregator and recorder.
+
+It subscribes to every stream of the simulator(s) with raw (CDR) callbacks,
+writes each message unchanged into a rosbag2-layout MCAP bag
+(`meteorot_ros.core.bag.BagWriter`), decodes the final states through
+`conversions`, keeps them per configuration and publishes the population
+statistics (`meteorot_ros.core.statistics`) on /meteorot/summary as results
+arrive, plus a final one when the population is complete. Its own summaries
+are written into the bag too.
+
+Completion: each simulator ends its final-state stream with a
+`population_complete` status that carries how many messages it published on
+each topic. When `shards` such markers have arrived and the recorder holds
+that many messages of every topic, the population is complete: the node
+publishes the final summary, closes the bag and (with `exit_when_complete`)
+ends. SIGINT and SIGTERM close the bag cleanly too.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+import rclpy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType)
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message, serialize_message
+
+from meteorot_ros.ros import conversions as conv
+from meteorot_ros.ros import qos as qos_mod
+
+NODE_NAME = "statistics"
+
+
+def configuration_label(summary) -> str:
+    """'M2002-050/diffuse/0.01': gas model / interaction / size [m]."""
+    return f"{summary.gas_model}/{summary.interaction}/{summary.size!r}"
+
+
+def summarize(final_states, *, n_bootstrap: int = 1000, seed: int = 0) -> dict:
+    """{configuration label: flat statistics} of a list of FinalStates.
+
+    The one entry point both the live node and `meteorot stats BAG` use;
+    the statistics themselves are `meteorot_ros.core.statistics`. States are
+    ordered by meteoroid id first, so that the result never depends on the
+    order in which messages arrived.
+    """
+    from meteorot_ros.core import statistics
+    states = sorted(final_states, key=lambda s: (s.meteoroid_id, s.seed))
+    if not states:
+        return {}
+    return {configuration_label(summary): summary.as_dict()
+            for summary in statistics.summarize_all(states, n_bootstrap=n_bootstrap,
+                                                    seed=seed)}
+
+
+def _descriptor(description, kind, *, read_only=True, int_range=None, float_range=None):
+    d = ParameterDescriptor(description=description, type=kind, read_only=read_only)
+    if int_range is not None:
+        d.integer_range = [IntegerRange(from_value=int_range[0], to_value=int_range[1], step=1)]
+    if float_range is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=float(float_range[0]),
+                                                     to_value=float(float_range[1]), step=0.0)]
+    return d
+
+
+PARAMETERS = {
+    # name: (default, descriptor)
+    "bag_path": ("", _descriptor(
+        "folder of the rosbag2 bag to record (created; must not exist); empty: "
+        "do not record", ParameterType.PARAMETER_STRING)),
+    "summary_file": ("", _descriptor(
+        "JSON file for the final summary (empty: none)", ParameterType.PARAMETER_STRING)),
+    "shards": (1, _descriptor(
+        "number of simulators (population_complete markers) that make the population",
+        ParameterType.PARAMETER_INTEGER, int_range=(1, 100000))),
+    "summary_period": (2.0, _descriptor(
+        "seconds between summaries while results arrive",
+        ParameterType.PARAMETER_DOUBLE, read_only=False, float_range=(0.05, 3600.0))),
+    "drain_timeout": (10.0, _descriptor(
+        "seconds to wait, once every marker is in, for trajectory messages still in "
+        "flight", ParameterType.PARAMETER_DOUBLE, float_range=(0.0, 3600.0))),
+    "exit_when_complete": (True, _descriptor(
+        "end the node once the population is complete and the bag is closed",
+        ParameterType.PARAMETER_BOOL)),
+    "n_bootstrap": (1000, _descriptor(
+        "bootstrap resamples for the statistical error of every median",
+        ParameterType.PARAMETER_INTEGER, int_range=(0, 1000000))),
+    "bootstrap_seed": (0, _descriptor(
+        "seed of the bootstrap generator (same input, same errors)",
+        ParameterType.PARAMETER_INTEGER, int_range=(0, 2**31 - 1))),
+    "topics": (list(conv.SIMULATOR_TOPICS), _descriptor(
+        "topics to record (standard types, see docs/ros-interface.md)",
+        ParameterType.PARAMETER_STRING_ARRAY)),
+}
+
+
+class StatisticsNode(Node):
+    def __init__(self, *, node_name: str = NODE_NAME, **kwargs):
+        super().__init__(node_name, **kwargs)
+        values = {}
+        for name, (default, descriptor) in PARAMETERS.items():
+            try:
+                self.declare_parameter(name, default, descriptor)
+            except Exception as exc:
+                raise ValueError(f"parameter {name!r}: {exc}") from None
+            values[name] = self.get_parameter(name).value
+        self._validate(values)
+        self.params = values
+        self._lock = threading.RLock()
+        self.final_states = {}          # (source-independent) meteoroid_id -> FinalState
+        self.duplicates = 0
+        self.markers = {}               # source -> PopulationComplete
+        self.counts = {topic: 0 for topic in values["topics"]}
+        self.summaries_published = 0
+        self.last_summary = None
+        self.complete = threading.Event()
+        self.closed = False
+        self._dirty = False
+        self._markers_complete_at = None
+        self._last_summary_time = 0.0
+        self._writer = None
+        self._bag_topics = set()
+        bag_path = values["bag_path"]
+        if bag_path:
+            from meteorot_ros.core.bag import BagWriter
+            self._writer = BagWriter(bag_path)
+        self.summary_pub = self.create_publisher(
+            conv.DiagnosticArray, conv.TOPIC_SUMMARY, qos_mod.summary_qos())
+        self._subs = []
+        for topic in values["topics"]:
+            msg_class = conv.TOPIC_TYPES[topic]
+            self._subs.append(self.create_subscription(
+                msg_class, topic, self._make_callback(topic), qos_mod.recorder_qos(topic),
+                raw=True))
+        self._timer = self.create_timer(0.1, self._tick)
+        self.get_logger().info(
+            f"recording {', '.join(values['topics'])} into {bag_path or '(no bag)'}; "
+            f"waiting for {values['shards']} simulator(s)")
+
+    @staticmethod
+    def _validate(values):
+        unknown = [t for t in values["topics"] if t not in conv.TOPIC_TYPES]
+        if unknown:
+            raise ValueError(f"parameter 'topics': unknown topic(s) {', '.join(unknown)} "
+                             f"(known: {', '.join(conv.TOPIC_TYPES)})")
+        if conv.TOPIC_FINAL_STATE not in values["topics"]:
+            raise ValueError(f"parameter 'topics' must include {conv.TOPIC_FINAL_STATE}")
+        if values["bag_path"] and Path(values["bag_path"]).exists():
+            raise ValueError(f"parameter 'bag_path': {values['bag_path']} already exists")
+
+    # --- recording -------------------------------------------------------------
+
+    def _add_bag_topic(self, topic: str):
+        from meteorot_ros.core import message_definitions
+        msgtype = conv.type_name(conv.TOPIC_TYPES[topic])
+        profiles = []
+        type_hash = ""
+        for info in self.get_publishers_info_by_topic(topic):
+            profiles.append(info.qos_profile)
+            type_hash = type_hash or str(getattr(info, "topic_type_hash", "") or "")
+        if topic == conv.TOPIC_SUMMARY or not profiles:
+            profiles = profiles or [qos_mod.publisher_qos(topic)]
+        if not type_hash.startswith("RIHS01_"):
+            type_hash = message_definitions.type_hash(msgtype)
+        from meteorot_ros.core.bag import qos_profiles_yaml
+        self._writer.add_topic(topic, msgtype, qos_profiles_yaml(profiles), type_hash)
+        self._bag_topics.add(topic)
+
+    def _record(self, topic: str, data: bytes, log_ns: int, publish_ns: int):
+        if self._writer is None or self.closed:
+            return
+        if topic not in self._bag_topics:
+            self._add_bag_topic(topic)
+        self._writer.write(topic, data, log_ns, publish_ns)
+
+    def _make_callback(self, topic):
+        def callback(data, info=None):
+            now = time.time_ns()
+            log_ns = int(info.get("received_timestamp", now)) if info else now
+            publish_ns = int(info.get("source_timestamp", log_ns)) if info else log_ns
+            with self._lock:
+                if self.closed:
+                    return
+                self._record(topic, bytes(data), log_ns or now, publish_ns or now)
+                self.counts[topic] = self.counts.get(topic, 0) + 1
+                if topic == conv.TOPIC_FINAL_STATE:
+                    self._on_final_state(deserialize_message(data, conv.DiagnosticArray))
+        return callback
+
+    def _on_final_state(self, msg):
+        if conv.is_population_complete(msg):
+            done = conv.population_complete_from_msg(msg)
+            self.markers[done.source] = done
+            self.get_logger().info(
+                f"population complete from {done.source}: {done.count} meteoroids "
+                f"(ids {done.first_index}..{done.first_index + done.count - 1})")
+            return
+        state = conv.final_state_from_msg(msg)
+        if state.meteoroid_id in self.final_states:
+            self.duplicates += 1
+        self.final_states[state.meteoroid_id] = state
+        self._dirty = True
+
+    # --- completion and summaries ---------------------------------------------------
+
+    def expected_counts(self) -> dict:
+        expected = {}
+        for done in self.markers.values():
+            for topic, n in done.published.items():
+                expected[topic] = expected.get(topic, 0) + n
+        return expected
+
+    def missing(self) -> dict:
+        """topic -> messages announced by the markers but not received (yet)."""
+        expected = self.expected_counts()
+        return {topic: n - self.counts.get(topic, 0) for topic, n in expected.items()
+                if topic in self.counts and self.counts.get(topic, 0) < n}
+
+    def _all_ids_present(self) -> bool:
+        return all(i in self.final_states for done in self.markers.values()
+                   for i in done.meteoroid_ids)
+
+    def _tick(self):
+        with self._lock:
+            if self.closed:
+                return
+            now = time.monotonic()
+            if len(self.markers) >= self.params["shards"]:
+                if self._markers_complete_at is None:
+                    self._markers_complete_at = now
+                drained = not self.missing() and self._all_ids_present()
+                if drained or now - self._markers_complete_at > self.params["drain_timeout"]:
+                    if not drained:
+                        self.get_logger().warning(
+                            f"population complete but messages missing after "
+                            f"{self.params['drain_timeout']} s: {self.missing()}")
+                    self.finish()
+                    return
+            period = self.get_parameter("summary_period").value
+            if self._dirty and now - self._last_summary_time >= period:
+                self._publish_summary(complete=False)
+
+    def _sim_now(self) -> float:
+        if not self.final_states:
+            return 0.0
+        ends = [done.end_time for done in self.markers.values()]
+        return max(ends) if ends else 0.0
+
+    def _publish_summary(self, *, complete: bool):
+        states = list(self.final_states.values())
+        summaries = summarize(states, n_bootstrap=self.params["n_bootstrap"],
+                              seed=self.params["bootstrap_seed"])
+        stamp = self._sim_now()
+        msg = conv.summary_to_msg(summaries, stamp, complete=complete)
+        self.summary_pub.publish(msg)
+        now = time.time_ns()
+        self._record(conv.TOPIC_SUMMARY, serialize_message(msg), now, now)
+        self.summaries_published += 1
+        self.last_summary = summaries
+        self._dirty = False
+        self._last_summary_time = time.monotonic()
+        return summaries
+
+    def finish(self):
+        """Publish the final summary, close the bag, signal completion."""
+        with self._lock:
+            if self.closed:
+                return
+            summaries = self._publish_summary(complete=True)
+            self.close_bag()
+            path = self.params["summary_file"]
+            if path:
+                write_summary_file(path, summaries, counts=self.counts,
+                                   expected=self.expected_counts(),
+                                   meteoroids=len(self.final_states))
+            self.get_logger().info(
+                f"population complete: {len(self.final_states)} final states, "
+                f"recorded {sum(self.counts.values())} messages")
+            self.complete.set()
+
+    def close_bag(self):
+        with self._lock:
+            if self._writer is not None and not self.closed:
+                self._writer.close()
+            self.closed = True
+
+
+def final_states_from_bag(path):
+    """(final states, population_complete markers) recorded in a bag.
+
+    The same decoding as the live node (`conversions`), on the bag's bytes.
+    A bag whose recorder died still yields the final states of its complete
+    chunks.
+    """
+    from meteorot_ros.core.bag import read_bag
+    states, markers = {}, {}
+    for record in read_bag(path, topics=[conv.TOPIC_FINAL_STATE]):
+        msg = deserialize_message(record.data, conv.DiagnosticArray)
+        if conv.is_population_complete(msg):
+            done = conv.population_complete_from_msg(msg)
+            markers[done.source] = done
+        else:
+            state = conv.final_state_from_msg(msg)
+            states[state.meteoroid_id] = state
+    return list(states.values()), markers
+
+
+def write_summary_file(path, summaries, **extra):
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = {"summaries": summaries, **extra}
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, sort_keys=True, default=_json_default,
+                              allow_nan=True))
+    tmp.replace(path)
+
+
+def _json_default(value):
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return str(value)
+
+
+def run_node(node, stop: threading.Event, executor=None):
+    """Spin until the population is complete (if the node exits then) or stop."""
+    own = executor is None
+    if own:
+        executor = rclpy.executors.SingleThreadedExecutor()
+        executor.add_node(node)
+    try:
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+            if node.complete.is_set() and node.params["exit_when_complete"]:
+                break
+    finally:
+        if own:
+            executor.remove_node(node)
+
+
+def install_stop_signals(stop: threading.Event):
+    """SIGINT and SIGTERM set `stop` (the main loop then closes the bag)."""
+    def handler(signum, frame):
+        stop.set()
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+
+
+def main(args=None):
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=args if args is not None else sys.argv,
+               signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    install_stop_signals(stop)
+    node = None
+    status = 0
+    try:
+        try:
+            node = StatisticsNode()
+        except ValueError as exc:
+            print(f"statistics: error: {exc}", file=sys.stderr)
+            return 2
+        run_node(node, stop)
+        if not node.complete.is_set():
+            node.get_logger().info("stopped before the population was complete; "
+                                   "closing the bag")
+            status = 0 if stop.is_set() else 1
+    finally:
+        if node is not None:
+            node.close_bag()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())
