@@ -2,7 +2,7 @@
 
 Reads the ``.msg`` files that ament packages install under
 ``<prefix>/share/<pkg>/msg/<Type>.msg`` (prefixes from ``AMENT_PREFIX_PATH``,
-else ``sys.prefix``) and builds what an MCAP bag needs for a type:
+then ``sys.prefix``) and builds what an MCAP bag needs for a type:
 
 - ``message_definition(msgtype)``: the rosbag2 ``ros2msg`` schema text -- the
   type's .msg text verbatim, then each dependency once, depth first in field
@@ -122,11 +122,12 @@ def short_msgtype(msgtype: str) -> str:
 
 
 def ament_prefixes() -> tuple[Path, ...]:
-    """Install prefixes to search: AMENT_PREFIX_PATH, else sys.prefix."""
+    """Install prefixes to search: those of AMENT_PREFIX_PATH in order, then
+    sys.prefix (where the PyPI ROS wheels put share/) if not listed."""
     env = os.environ.get("AMENT_PREFIX_PATH", "")
     prefixes = [Path(p) for p in env.split(os.pathsep) if p]
-    if not prefixes:
-        prefixes = [Path(sys.prefix)]
+    if Path(sys.prefix) not in prefixes:
+        prefixes.append(Path(sys.prefix))
     return tuple(prefixes)
 
 

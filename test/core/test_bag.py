@@ -668,3 +668,45 @@ def test_sigint_sigterm_leave_a_complete_bag(tmp_path, plan, signum):
         n = sum(1 for conn, _, raw in reader.messages()
                 if reader.deserialize(raw, conn.msgtype) is not None)
     assert n == info.message_count
+
+
+def test_request_close_runs_the_follow_up_after_the_interrupted_write(tmp_path):
+    writer = bag.BagWriter(tmp_path / "then")
+    writer.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+    real = writer._file.message
+    order = []
+
+    def interrupted(*args):
+        assert writer.request_close(then=lambda: order.append(("then", writer.closed))) is False
+        real(*args)
+        order.append(("written", writer.closed))
+
+    writer._file.message = interrupted
+    writer.write("/clock", cdr(Clock()), T0)
+    assert order == [("written", False), ("then", True)]
+    assert writer.request_close() is True                 # already closed: no-op
+    assert bag.read_metadata(tmp_path / "then")["message_count"] == 1
+
+
+def test_bag_modules_never_import_rclpy():
+    code = textwrap.dedent("""
+        import sys
+        class Block:
+            def find_spec(self, name, path=None, target=None):
+                if name == "rclpy" or name.startswith("rclpy."):
+                    raise ImportError("rclpy is blocked")
+        sys.meta_path.insert(0, Block())
+        sys.path.insert(0, %r)
+        from meteorot_ros.core import bag, message_definitions
+        import tempfile, os
+        folder = os.path.join(tempfile.mkdtemp(), "b")
+        with bag.BagWriter(folder) as w:
+            w.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+            w.write("/clock", b"\\x00\\x01\\x00\\x00" + bytes(8), 1)
+        assert bag.bag_topics(folder) == {"/clock": ("rosgraph_msgs/msg/Clock", 1)}
+        assert not [m for m in sys.modules if m.split(".")[0] == "rclpy"]
+        print("ok")
+    """) % str(REPO)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=60)
+    assert out.stdout.strip() == "ok", out.stderr

@@ -137,9 +137,13 @@ def test_ament_prefix_path_is_searched(tmp_path, monkeypatch):
     msg = tmp_path / "share" / "only_here_msgs" / "msg"
     msg.mkdir(parents=True)
     (msg / "Thing.msg").write_text("uint8 v\n")
-    monkeypatch.setenv("AMENT_PREFIX_PATH", f"{tmp_path}:{sys.prefix}")
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(tmp_path))
+    assert md.ament_prefixes() == (tmp_path, Path(sys.prefix))
     assert md.message_definition("only_here_msgs/Thing") == "uint8 v\n"
+    # sys.prefix is searched last even when AMENT_PREFIX_PATH omits it
     assert md.message_definition("std_msgs/msg/Empty") == msg_text("std_msgs", "Empty")
+    with pytest.raises(md.MessageDefinitionError, match="only_here_msgs"):
+        md.message_definition("only_here_msgs/Thing", prefixes=[sys.prefix])
     monkeypatch.delenv("AMENT_PREFIX_PATH")
     assert md.ament_prefixes() == (Path(sys.prefix),)
 
