@@ -14,8 +14,8 @@ Because rho u^2 factors out, force and torque depend on the attitude only
 through e in the body frame. `DirectionTable` tabulates both interactions'
 coefficients on an equi-angular cube map of body-frame directions (computed
 once per shape at D = 1 m: force scales as D^2, torque as D^3), cached on disk
-under the mesh's content hash, and interpolated bilinearly by a compiled
-kernel (`table_coefficients`) inside the integrator.
+under the mesh's content hash, and interpolated bicubically by a compiled
+kernel (`table_coefficients`, bicubic) inside the integrator.
 """
 
 from __future__ import annotations
@@ -33,8 +33,8 @@ from numba import njit
 from .body import Body
 
 INTERACTIONS = ("specular", "diffuse")
-TABLE_VERSION = 1
-DEFAULT_TABLE_RESOLUTION = 32     # cells per cube-face edge
+TABLE_VERSION = 2
+DEFAULT_TABLE_RESOLUTION = 24     # cells per cube-face edge
 RAY_BATCH = 400_000               # rays per embree call while tabulating
 SHADOW_RAY_OFFSET = 1e-5          # ray start offset off the facet, in units of D
 # column blocks of a table row: specular force, torque, diffuse force, torque
@@ -116,11 +116,17 @@ _FACE_SIGNS = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
 
 
 def cube_map_directions(resolution: int) -> np.ndarray:
-    """Unit node directions, shape (6, n+1, n+1, 3), equi-angular spacing."""
+    """Unit node directions, shape (6, n+3, n+3, 3), equi-angular spacing.
+
+    Each face has n cells of angular width (pi/2)/n between -45 and +45
+    degrees, plus one ring of nodes beyond its edges (so that the bicubic
+    stencil never leaves the face).
+    """
     n = int(resolution)
-    t = np.tan(np.linspace(-math.pi / 4.0, math.pi / 4.0, n + 1))
+    step = (math.pi / 2.0) / n
+    t = np.tan(-math.pi / 4.0 + step * (np.arange(n + 3) - 1.0))
     a, b = np.meshgrid(t, t, indexing="ij")
-    out = np.empty((6, n + 1, n + 1, 3))
+    out = np.empty((6, n + 3, n + 3, 3))
     for face in range(6):
         k, i, j = _FACE_AXES[face]
         out[face, :, :, k] = _FACE_SIGNS[face]
@@ -129,13 +135,26 @@ def cube_map_directions(resolution: int) -> np.ndarray:
     return out / np.linalg.norm(out, axis=-1, keepdims=True)
 
 
-@njit(cache=True, fastmath=False)
-def table_coefficients(table, d0, d1, d2, column, out):
-    """Bilinear cube-map lookup: out[0:3] force, out[3:6] torque per rho u^2 (D = 1).
+@njit(cache=True, inline="always")
+def _catmull_rom(t, w):
+    t2 = t * t
+    t3 = t2 * t
+    w[0] = 0.5 * (-t3 + 2.0 * t2 - t)
+    w[1] = 0.5 * (3.0 * t3 - 5.0 * t2 + 2.0)
+    w[2] = 0.5 * (-3.0 * t3 + 4.0 * t2 + t)
+    w[3] = 0.5 * (t3 - t2)
 
-    `table` has shape (6, n+1, n+1, 12); `column` is 0 (specular) or 6 (diffuse).
+
+@njit(cache=True)
+def table_coefficients(table, d0, d1, d2, column, out):
+    """Bicubic (Catmull-Rom) cube-map lookup: out[0:3] force, out[3:6] torque.
+
+    Per unit rho u^2 at D = 1 m. `table` has shape (6, n+3, n+3, 12) with one
+    padding ring per face; `column` is 0 (specular) or 6 (diffuse). The
+    interpolant is C1 inside each face, so the integrator's error control is
+    not disturbed by kinks at every cell edge.
     """
-    n = table.shape[1] - 1
+    n = table.shape[1] - 3
     a0 = abs(d0)
     a1 = abs(d1)
     a2 = abs(d2)
@@ -153,17 +172,17 @@ def table_coefficients(table, d0, d1, d2, column, out):
     gb = (math.atan(cb / major) + math.pi / 4.0) * scale
     ia = min(max(int(ga), 0), n - 1)
     ib = min(max(int(gb), 0), n - 1)
-    fa = ga - ia
-    fb = gb - ib
-    w00 = (1.0 - fa) * (1.0 - fb)
-    w10 = fa * (1.0 - fb)
-    w01 = (1.0 - fa) * fb
-    w11 = fa * fb
+    wa = np.empty(4)
+    wb = np.empty(4)
+    _catmull_rom(ga - ia, wa)
+    _catmull_rom(gb - ib, wb)
     for c in range(6):
-        out[c] = (w00 * table[face, ia, ib, column + c]
-                  + w10 * table[face, ia + 1, ib, column + c]
-                  + w01 * table[face, ia, ib + 1, column + c]
-                  + w11 * table[face, ia + 1, ib + 1, column + c])
+        out[c] = 0.0
+    for p in range(4):
+        for q in range(4):
+            w = wa[p] * wb[q]
+            for c in range(6):
+                out[c] += w * table[face, ia + p, ib + q, column + c]
 
 
 def default_cache_directory() -> Path:
@@ -222,7 +241,7 @@ class DirectionTable:
     content_hash: str
     shadowing: bool
     resolution: int
-    values: np.ndarray          # (6, n+1, n+1, 12), unit size (D = 1 m)
+    values: np.ndarray          # (6, n+3, n+3, 12), unit size (D = 1 m)
 
     @classmethod
     def build(cls, body: Body, shadowing: bool = True,
@@ -244,7 +263,7 @@ class DirectionTable:
         if path.is_file():
             try:
                 values = np.load(path, allow_pickle=False)
-                if values.shape == (6, resolution + 1, resolution + 1, 12):
+                if values.shape == (6, resolution + 3, resolution + 3, 12):
                     return cls(body.content_hash, bool(shadowing), int(resolution), values)
             except (OSError, ValueError):
                 pass                           # corrupt cache entry: rebuild it

@@ -1,0 +1,290 @@
+"""Equations of motion and the compiled integrator (physics spec section 6).
+
+State vector y (13 floats): position r (comet frame, 0:3), velocity v (3:6),
+attitude quaternion q = (w, x, y, z), scalar first, rotating body vectors
+into the comet frame (6:10), angular velocity w in the body frame (10:13).
+
+    dr/dt = v
+    m dv/dt = R(q) F_body - G Mc m r / |r|^3
+    I1 dw1/dt = M1 - (I3 - I2) w2 w3   (and cyclic)
+    dq/dt = 1/2 q (x) (0, w)
+
+Gas force and torque come from the shape's direction table (drag.py) times
+rho_gas u^2, with u = v_gas(z) - v.e; the gas profile is the gas model's
+tabulated v_gas(x) and ln(rho/Phi)(x) on a grid uniform in sqrt(ln x).
+
+The integrator is the Dormand-Prince 8(5,3) embedded Runge-Kutta pair
+(Hairer, Norsett & Wanner), whose tableau is taken from scipy at import, with
+scipy's error norm and step-size control, compiled with numba. It works in
+segments so that the caller can take trajectory samples at fixed simulation
+times without storing the integrator's own (much denser) steps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from scipy.integrate._ivp import dop853_coefficients as _dop853
+
+from .drag import table_coefficients
+
+# Dormand-Prince 8(5,3): 12 stages, FSAL row appended for the error estimate
+N_STAGES = _dop853.N_STAGES
+RK_A = np.ascontiguousarray(_dop853.A[:N_STAGES, :N_STAGES])
+RK_B = np.ascontiguousarray(_dop853.B)
+RK_C = np.ascontiguousarray(_dop853.C[:N_STAGES])
+RK_E3 = np.ascontiguousarray(_dop853.E3)
+RK_E5 = np.ascontiguousarray(_dop853.E5)
+
+STATE_SIZE = 13
+
+# segment status codes returned by `integrate_segment`
+SEGMENT_END = 0      # reached t_stop
+REACHED_OUTER = 1    # z reached the outer radius (located to the tolerance)
+FELL_BACK = 2        # z < Rc after lift-off
+STEP_LIMIT = 3       # max_steps accepted steps
+FAILED = 4           # non-finite state or step size underflow
+
+
+@dataclass(frozen=True)
+class FlightParameters:
+    """Everything the compiled right-hand side needs, as plain numbers and arrays."""
+
+    table: np.ndarray           # (6, n+3, n+3, 12) direction table, D = 1 m
+    column: int                 # 0 specular, 6 diffuse
+    size: float                 # D [m]
+    mass: float                 # [kg]
+    inertia: np.ndarray         # (3,) principal moments
+    mu: float                   # G Mc
+    nucleus_radius: float       # Rc
+    production_flux: float      # Phi at the release distance
+    profile_u_max: float        # sqrt(ln x_max) of the gas profile grid
+    profile_speed: np.ndarray   # v_gas on the grid
+    profile_log_density: np.ndarray  # ln(rho_gas / Phi) on the grid
+
+    def args(self):
+        """Positional arguments of the compiled kernels, in their order."""
+        return (self.table, self.column, self.size, self.mass, self.inertia, self.mu,
+                self.nucleus_radius, self.production_flux, self.profile_u_max,
+                self.profile_speed, self.profile_log_density)
+
+
+@njit(cache=True)
+def gas_state(z, nucleus_radius, production_flux, u_max, speed, log_density):
+    """(rho_gas, v_gas) at distance z, interpolated in u = sqrt(ln(z/Rc))."""
+    x = z / nucleus_radius
+    u = math.sqrt(math.log(x)) if x > 1.0 else 0.0
+    n = speed.shape[0] - 1
+    g = u / u_max * n
+    i = int(g)
+    if i >= n:
+        i = n - 1
+    f = g - i
+    v = speed[i] + f * (speed[i + 1] - speed[i])
+    rho = production_flux * math.exp(log_density[i] + f * (log_density[i + 1] - log_density[i]))
+    return rho, v
+
+
+@njit(cache=True)
+def body_wrench(y, table, column, size, mass, inertia, mu, nucleus_radius,
+                production_flux, u_max, speed, log_density, out):
+    """Gas force (out[0:3]) and torque (out[3:6]) in the body frame at state y."""
+    rx, ry, rz = y[0], y[1], y[2]
+    z = math.sqrt(rx * rx + ry * ry + rz * rz)
+    ex, ey, ez = rx / z, ry / z, rz / z
+    rho, vg = gas_state(z, nucleus_radius, production_flux, u_max, speed, log_density)
+    u = vg - (y[3] * ex + y[4] * ey + y[5] * ez)
+    pressure = rho * u * u if u > 0.0 else 0.0
+    qw, qx, qy, qz = y[6], y[7], y[8], y[9]
+    # d = R(q)^T e: rotate the comet-frame flow direction into the body frame
+    tx = 2.0 * (qy * ez - qz * ey)
+    ty = 2.0 * (qz * ex - qx * ez)
+    tz = 2.0 * (qx * ey - qy * ex)
+    dx = ex - qw * tx + (qy * tz - qz * ty)
+    dy = ey - qw * ty + (qz * tx - qx * tz)
+    dz = ez - qw * tz + (qx * ty - qy * tx)
+    table_coefficients(table, dx, dy, dz, column, out)
+    fscale = pressure * size * size
+    mscale = fscale * size
+    for k in range(3):
+        out[k] *= fscale
+        out[k + 3] *= mscale
+
+
+@njit(cache=True)
+def rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
+        production_flux, u_max, speed, log_density, wrench, dy):
+    """dy/dt of the 13-element state (wrench is scratch space of 6)."""
+    body_wrench(y, table, column, size, mass, inertia, mu, nucleus_radius,
+                production_flux, u_max, speed, log_density, wrench)
+    rx, ry, rz = y[0], y[1], y[2]
+    z2 = rx * rx + ry * ry + rz * rz
+    z = math.sqrt(z2)
+    qw, qx, qy, qz = y[6], y[7], y[8], y[9]
+    fx, fy, fz = wrench[0], wrench[1], wrench[2]
+    # R(q) F_body
+    tx = 2.0 * (qy * fz - qz * fy)
+    ty = 2.0 * (qz * fx - qx * fz)
+    tz = 2.0 * (qx * fy - qy * fx)
+    gx = fx + qw * tx + (qy * tz - qz * ty)
+    gy = fy + qw * ty + (qz * tx - qx * tz)
+    gz = fz + qw * tz + (qx * ty - qy * tx)
+    gravity = mu / (z2 * z)
+    dy[0] = y[3]
+    dy[1] = y[4]
+    dy[2] = y[5]
+    dy[3] = gx / mass - gravity * rx
+    dy[4] = gy / mass - gravity * ry
+    dy[5] = gz / mass - gravity * rz
+    w1, w2, w3 = y[10], y[11], y[12]
+    # dq/dt = 1/2 q (x) (0, w)
+    dy[6] = 0.5 * (-qx * w1 - qy * w2 - qz * w3)
+    dy[7] = 0.5 * (qw * w1 + qy * w3 - qz * w2)
+    dy[8] = 0.5 * (qw * w2 + qz * w1 - qx * w3)
+    dy[9] = 0.5 * (qw * w3 + qx * w2 - qy * w1)
+    i1, i2, i3 = inertia[0], inertia[1], inertia[2]
+    dy[10] = (wrench[3] - (i3 - i2) * w2 * w3) / i1
+    dy[11] = (wrench[4] - (i1 - i3) * w3 * w1) / i2
+    dy[12] = (wrench[5] - (i2 - i1) * w1 * w2) / i3
+
+
+@njit(cache=True)
+def _rk_step(y, f0, h, K, y_new, scratch, wrench, A, B, C,
+             table, column, size, mass, inertia, mu, nucleus_radius,
+             production_flux, u_max, speed, log_density):
+    """One DOP853 step from (y, f0) with step h; K[-1] = f(y_new) (FSAL)."""
+    n = y.shape[0]
+    for j in range(n):
+        K[0, j] = f0[j]
+    for s in range(1, N_STAGES):
+        for j in range(n):
+            acc = 0.0
+            for k in range(s):
+                acc += A[s, k] * K[k, j]
+            scratch[j] = y[j] + h * acc
+        rhs(scratch, table, column, size, mass, inertia, mu, nucleus_radius,
+            production_flux, u_max, speed, log_density, wrench, K[s])
+    for j in range(n):
+        acc = 0.0
+        for k in range(N_STAGES):
+            acc += B[k] * K[k, j]
+        y_new[j] = y[j] + h * acc
+    rhs(y_new, table, column, size, mass, inertia, mu, nucleus_radius,
+        production_flux, u_max, speed, log_density, wrench, K[N_STAGES])
+
+
+@njit(cache=True)
+def _error_norm(y, y_new, K, h, E3, E5, atol, rtol):
+    """scipy's DOP853 error norm (mixed 5th/3rd-order estimate)."""
+    n = y.shape[0]
+    err5 = 0.0
+    err3 = 0.0
+    for j in range(n):
+        scale = atol[j] + max(abs(y[j]), abs(y_new[j])) * rtol
+        e5 = 0.0
+        e3 = 0.0
+        for k in range(N_STAGES + 1):
+            e5 += E5[k] * K[k, j]
+            e3 += E3[k] * K[k, j]
+        err5 += (e5 / scale) ** 2
+        err3 += (e3 / scale) ** 2
+    if err5 == 0.0 and err3 == 0.0:
+        return 0.0
+    denom = err5 + 0.01 * err3
+    return abs(h) * err5 / math.sqrt(denom * n)
+
+
+@njit(cache=True)
+def _normalise_quaternion(y):
+    norm = math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
+    for j in range(6, 10):
+        y[j] /= norm
+
+
+@njit(cache=True)
+def integrate_segment(y, t, h, t_stop, steps, max_steps, outer_radius, lifted_off,
+                      atol, rtol, A, B, C, E3, E5,
+                      table, column, size, mass, inertia, mu, nucleus_radius,
+                      production_flux, u_max, speed, log_density):
+    """Advance y (in place) from t towards t_stop with adaptive DOP853 steps.
+
+    Returns (status, t, h, steps, lifted_off). Stops early when z reaches
+    `outer_radius` (the crossing is located by secant iteration on the last
+    step, so the final state lies on the boundary to ~1e-9 relative), when z
+    drops below Rc after lift-off, at `max_steps`, or on failure.
+    """
+    n = y.shape[0]
+    K = np.empty((N_STAGES + 1, n))
+    f0 = np.empty(n)
+    y_new = np.empty(n)
+    y_try = np.empty(n)
+    scratch = np.empty(n)
+    wrench = np.empty(6)
+    rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
+        production_flux, u_max, speed, log_density, wrench, f0)
+    h_min_factor = 1e-14
+    while True:
+        if t >= t_stop:
+            return SEGMENT_END, t, h, steps, lifted_off
+        if steps >= max_steps:
+            return STEP_LIMIT, t, h, steps, lifted_off
+        last = False
+        h_step = h
+        if t + h_step >= t_stop:
+            h_step = t_stop - t
+            last = True
+        if h_step <= h_min_factor * max(1.0, abs(t)):
+            return FAILED, t, h, steps, lifted_off
+        _rk_step(y, f0, h_step, K, y_new, scratch, wrench, A, B, C,
+                 table, column, size, mass, inertia, mu, nucleus_radius,
+                 production_flux, u_max, speed, log_density)
+        err = _error_norm(y, y_new, K, h_step, E3, E5, atol, rtol)
+        if not math.isfinite(err):
+            h = 0.2 * h_step
+            continue
+        if err > 1.0:
+            h = h_step * max(0.2, 0.9 * err ** (-1.0 / 8.0))
+            continue
+        factor = 10.0 if err == 0.0 else min(10.0, 0.9 * err ** (-1.0 / 8.0))
+        z_new = math.sqrt(y_new[0] ** 2 + y_new[1] ** 2 + y_new[2] ** 2)
+        if z_new >= outer_radius:
+            # locate the crossing: secant on the step length from the accepted state
+            z_old = math.sqrt(y[0] ** 2 + y[1] ** 2 + y[2] ** 2)
+            h_lo, z_lo = 0.0, z_old
+            h_hi, z_hi = h_step, z_new
+            for j in range(n):
+                y_try[j] = y_new[j]
+            h_cross = h_step
+            for _ in range(30):
+                h_cross = h_lo + (outer_radius - z_lo) * (h_hi - h_lo) / (z_hi - z_lo)
+                _rk_step(y, f0, h_cross, K, y_try, scratch, wrench, A, B, C,
+                         table, column, size, mass, inertia, mu, nucleus_radius,
+                         production_flux, u_max, speed, log_density)
+                z_try = math.sqrt(y_try[0] ** 2 + y_try[1] ** 2 + y_try[2] ** 2)
+                if abs(z_try - outer_radius) <= 1e-11 * outer_radius:
+                    break
+                if z_try < outer_radius:
+                    h_lo, z_lo = h_cross, z_try
+                else:
+                    h_hi, z_hi = h_cross, z_try
+            for j in range(n):
+                y[j] = y_try[j]
+            _normalise_quaternion(y)
+            return REACHED_OUTER, t + h_cross, h, steps + 1, lifted_off
+        for j in range(n):
+            y[j] = y_new[j]
+            f0[j] = K[N_STAGES, j]
+        _normalise_quaternion(y)
+        steps += 1
+        t = t_stop if last else t + h_step
+        if not math.isfinite(z_new):
+            return FAILED, t, h, steps, lifted_off
+        if z_new > nucleus_radius:
+            lifted_off = True
+        elif lifted_off and z_new < nucleus_radius:
+            return FELL_BACK, t, h, steps, lifted_off
+        if not last:
+            h = h_step * factor

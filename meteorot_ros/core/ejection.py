@@ -1,0 +1,230 @@
+"""One meteoroid end to end: release on the surface -> FinalState at 25 Rc.
+
+`eject` sets up the state (centre of mass on the surface at +x, at rest, the
+given attitude, no spin), checks lift-off, integrates the coupled
+translation and rotation with the compiled DOP853 integrator in segments of
+`sample_interval` seconds of simulation time (calling `on_sample` between
+segments), and analyses the final spin state.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+import numpy as np
+
+from . import dynamics
+from .body import Body
+from .comet import Comet
+from .drag import DEFAULT_TABLE_RESOLUTION, DirectionTable, _COLUMNS, check_interaction
+from .final_state import FinalState, Outcome, RotationMode
+from .gas import GasModel
+from .spin import PRINCIPAL_TOLERANCE, rotate, spin_state
+
+
+@dataclass(frozen=True)
+class Release:
+    """Where on the orbit the meteoroid leaves: heliocentric distance, true anomaly."""
+
+    r_au: float
+    true_anomaly: float = math.nan      # [deg]; NaN when not taken from an orbit
+
+
+@dataclass(frozen=True)
+class IntegratorSettings:
+    rtol: float = 1e-7                  # relative tolerance of the DOP853 step control
+    outer_radius: float = 25.0          # end of the flight, in nucleus radii
+    max_steps: int = 50_000_000         # -> Outcome.STEP_LIMIT
+    max_time: float = 1.0e7             # simulation seconds -> Outcome.TIME_LIMIT
+    initial_step: float = 1e-3          # [s]
+    table_resolution: int = DEFAULT_TABLE_RESOLUTION
+    principal_tolerance: float = PRINCIPAL_TOLERANCE
+
+    def __post_init__(self):
+        checks = (("rtol", self.rtol, 1e-15, 1e-2), ("outer_radius", self.outer_radius, 1.0, 1e3),
+                  ("max_steps", self.max_steps, 1, 1e12), ("max_time", self.max_time, 0.0, 1e12),
+                  ("initial_step", self.initial_step, 0.0, 1e6),
+                  ("table_resolution", self.table_resolution, 2, 1024),
+                  ("principal_tolerance", self.principal_tolerance, 0.0, 0.5))
+        for name, value, low, high in checks:
+            if not (isinstance(value, (int, float)) and not isinstance(value, bool)
+                    and math.isfinite(value) and low < value <= high):
+                raise ValueError(f"integrator setting {name} must be in ({low}, {high}], "
+                                 f"got {value!r}")
+
+
+@dataclass(frozen=True)
+class TrajectorySample:
+    """The meteoroid's state at one simulation time (vectors as numpy arrays)."""
+
+    t: float                    # [s] since release
+    position: np.ndarray        # comet frame [m]
+    velocity: np.ndarray        # comet frame [m s^-1]
+    attitude: np.ndarray        # (x, y, z, w), body -> comet
+    angular_velocity: np.ndarray  # body frame [rad s^-1]
+    force: np.ndarray           # gas force, body frame [N]
+    torque: np.ndarray          # gas torque about the CoM, body frame [N m]
+
+    @property
+    def linear_velocity_body(self) -> np.ndarray:
+        """The velocity expressed in the body frame (R^T v)."""
+        x, y, z, w = self.attitude
+        return rotate((-x, -y, -z, w), self.velocity)
+
+
+def random_attitude(rng: np.random.Generator) -> np.ndarray:
+    """Uniformly random rotation (Haar measure on SO(3)) as (x, y, z, w)."""
+    q = rng.standard_normal(4)
+    q /= np.linalg.norm(q)
+    return q if q[3] >= 0.0 else -q
+
+
+def flight_parameters(body: Body, comet: Comet, gas_model: GasModel, interaction: str,
+                      release: Release, table: DirectionTable) -> dynamics.FlightParameters:
+    u_max, speed, log_density = gas_model.kernel_profile()
+    return dynamics.FlightParameters(
+        table=table.values, column=_COLUMNS[interaction], size=body.size, mass=body.mass,
+        inertia=np.ascontiguousarray(body.inertia, dtype=float), mu=comet.mu,
+        nucleus_radius=comet.radius, production_flux=gas_model.production_flux(release.r_au),
+        profile_u_max=u_max, profile_speed=speed, profile_log_density=log_density)
+
+
+def _sample(t: float, y: np.ndarray, params: dynamics.FlightParameters) -> TrajectorySample:
+    wrench = np.empty(6)
+    dynamics.body_wrench(y, *params.args(), wrench)
+    q = y[6:10]
+    return TrajectorySample(t=t, position=y[0:3].copy(), velocity=y[3:6].copy(),
+                            attitude=np.array([q[1], q[2], q[3], q[0]]),
+                            angular_velocity=y[10:13].copy(),
+                            force=wrench[:3].copy(), torque=wrench[3:].copy())
+
+
+def _check_attitude(attitude) -> np.ndarray:
+    q = np.asarray(attitude, dtype=float).reshape(-1)
+    if q.shape != (4,) or not np.all(np.isfinite(q)) or abs(np.linalg.norm(q) - 1.0) > 1e-6:
+        raise ValueError(f"attitude must be a unit quaternion (x, y, z, w), got {attitude!r}")
+    return q / np.linalg.norm(q)
+
+
+def eject(body: Body, comet: Comet, gas_model: GasModel, interaction: str, release: Release,
+          attitude, *, shadowing: bool = True, settings: IntegratorSettings = IntegratorSettings(),
+          meteoroid_id: int = 0, seed: int = 0, sample_interval: Optional[float] = None,
+          on_sample: Optional[Callable[[TrajectorySample], None]] = None,
+          table: Optional[DirectionTable] = None, cache_dir=None) -> FinalState:
+    """Integrate one meteoroid from the surface to `settings.outer_radius` Rc.
+
+    `wall_time` in the result is the only field that is not reproducible.
+    """
+    check_interaction(interaction)
+    gas_model.check_release_distance(release.r_au)
+    attitude = _check_attitude(attitude)
+    if sample_interval is not None and not (math.isfinite(sample_interval) and sample_interval > 0):
+        raise ValueError(f"sample_interval must be positive, got {sample_interval!r}")
+    if table is None:
+        table = DirectionTable.for_body(body, shadowing, cache_dir, settings.table_resolution)
+    started = time.perf_counter()
+    params = flight_parameters(body, comet, gas_model, interaction, release, table)
+    y = np.zeros(dynamics.STATE_SIZE)
+    y[0] = comet.radius
+    y[6] = attitude[3]
+    y[7:10] = attitude[:3]
+    outer = settings.outer_radius * comet.radius
+    rtol = settings.rtol
+    atol = np.concatenate([np.full(3, comet.radius * rtol), np.full(3, rtol),
+                           np.full(4, rtol), np.full(3, rtol)])
+
+    wrench = np.empty(6)
+    dynamics.body_wrench(y, *params.args(), wrench)
+    radial_force = float(rotate(attitude, wrench[:3])[0])        # e = +x at release
+    t, steps = 0.0, 0
+    if on_sample is not None:
+        on_sample(_sample(t, y, params))
+    if radial_force <= body.mass * comet.mu / comet.radius ** 2:
+        outcome = Outcome.NO_LIFTOFF
+    else:
+        h, lifted = settings.initial_step, False
+        interval = sample_interval if on_sample is not None and sample_interval else math.inf
+        outcome = None
+        while outcome is None:
+            t_stop = min(t + interval, settings.max_time)
+            status, t, h, steps, lifted = dynamics.integrate_segment(
+                y, t, h, t_stop, steps, settings.max_steps, outer, lifted, atol, rtol,
+                dynamics.RK_A, dynamics.RK_B, dynamics.RK_C, dynamics.RK_E3, dynamics.RK_E5,
+                *params.args())
+            if status == dynamics.REACHED_OUTER:
+                outcome = Outcome.EJECTED
+            elif status == dynamics.FELL_BACK:
+                outcome = Outcome.FELL_BACK
+            elif status == dynamics.STEP_LIMIT:
+                outcome = Outcome.STEP_LIMIT
+            elif status == dynamics.FAILED:
+                outcome = Outcome.FAILED
+            elif t >= settings.max_time:
+                outcome = Outcome.TIME_LIMIT
+            elif on_sample is not None:
+                on_sample(_sample(t, y, params))
+        if on_sample is not None:
+            on_sample(_sample(t, y, params))
+    wall_time = time.perf_counter() - started
+    return final_state(body, comet, gas_model, interaction, release, shadowing, settings, y, t,
+                       steps, outcome, meteoroid_id, seed, wall_time)
+
+
+def final_state(body: Body, comet: Comet, gas_model: GasModel, interaction: str,
+                release: Release, shadowing: bool, settings: IntegratorSettings,
+                y: np.ndarray, t: float, steps: int, outcome: Outcome, meteoroid_id: int,
+                seed: int, wall_time: float) -> FinalState:
+    """Analyse the state at the end of a flight (physics spec section 7)."""
+    position, velocity = y[0:3], y[3:6]
+    attitude = np.array([y[7], y[8], y[9], y[6]])
+    w = y[10:13]
+    z = float(np.linalg.norm(position))
+    nan = math.nan
+    flown = outcome not in (Outcome.NO_LIFTOFF,)
+    if flown and np.all(np.isfinite(y)):
+        spin = spin_state(body.inertia, w, attitude, position / z, settings.principal_tolerance)
+        speed = float(np.linalg.norm(velocity))
+        translational = 0.5 * body.mass * speed * speed
+        derived = dict(
+            ejection_velocity=speed,
+            spin_frequency=spin.spin_frequency,
+            angular_momentum_x=float(spin.angular_momentum[0]),
+            angular_momentum_y=float(spin.angular_momentum[1]),
+            angular_momentum_z=float(spin.angular_momentum[2]),
+            l_flow_angle=spin.l_flow_angle,
+            rotational_energy=spin.rotational_energy,
+            dynamic_inertia=spin.dynamic_inertia,
+            rotation_mode=spin.mode.value,
+            tumbling_angle=spin.tumbling_angle,
+            energy_ratio=spin.rotational_energy / translational if translational > 0 else nan,
+            tensile_stress=(math.pi ** 2 / 2.0) * body.density * body.size ** 2
+            * spin.spin_frequency ** 2,
+        )
+    else:
+        derived = dict(
+            ejection_velocity=nan, spin_frequency=nan, angular_momentum_x=nan,
+            angular_momentum_y=nan, angular_momentum_z=nan, l_flow_angle=nan,
+            rotational_energy=nan, dynamic_inertia=nan, rotation_mode=RotationMode.NONE.value,
+            tumbling_angle=nan, energy_ratio=nan, tensile_stress=nan)
+    return FinalState(
+        meteoroid_id=int(meteoroid_id), seed=int(seed), shape_set=body.shape_set,
+        shape_name=body.name, shape_hash=body.content_hash, size=body.size,
+        density=body.density, mass=body.mass, inertia_1=float(body.inertia[0]),
+        inertia_2=float(body.inertia[1]), inertia_3=float(body.inertia[2]),
+        gas_model=gas_model.name, interaction=interaction, shadowing=bool(shadowing),
+        release_r_au=float(release.r_au), release_true_anomaly=float(release.true_anomaly),
+        outcome=outcome.value, steps=int(steps), wall_time=float(wall_time),
+        flight_time=float(t), final_z=z,
+        position_x=float(position[0]), position_y=float(position[1]),
+        position_z=float(position[2]),
+        velocity_x=float(velocity[0]), velocity_y=float(velocity[1]),
+        velocity_z=float(velocity[2]),
+        attitude_x=float(attitude[0]), attitude_y=float(attitude[1]),
+        attitude_z=float(attitude[2]), attitude_w=float(attitude[3]),
+        angular_velocity_x=float(w[0]), angular_velocity_y=float(w[1]),
+        angular_velocity_z=float(w[2]),
+        **derived,
+    )

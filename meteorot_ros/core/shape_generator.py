@@ -1,0 +1,522 @@
+"""Deterministic synthetic meteoroid shapes: fragments, gravel and clay.
+
+The reference study (Capek 2014) used 36 laser-scanned terrestrial rocks,
+12 per set. We cannot scan rocks, so this module builds the closest
+synthetic equivalent from a seed, with numpy Generators only (no global
+state), so the same seed reproduces every file byte for byte:
+
+fragments  a block cut by successive random planes (a convex polytope with
+           planar faces and sharp edges), refined by longest-edge bisection
+           so that every facet stays on its face plane, a few with
+           conchoidal "chip" scars (spherical scoops: non-convex), then a
+           fine roughness displaced along the vertex normals.
+gravel     a smooth convex body (the p-norm gauge of random half-spaces:
+           a polytope with every edge rounded off) with a low-frequency
+           radial perturbation; convexity above 0.97.
+clay       a lumpy block (gauge with a large p) with multi-scale radial
+           noise, Gaussian pits and narrow open cracks (radial grooves).
+
+Gravel and clay are radial-function surfaces r(u) > 0 on a geodesic sphere:
+each triangle projects centrally onto its own spherical triangle, and those
+tile the sphere, so the surface is closed and free of self-intersections by
+construction. Fragments start from a convex polytope, which is embedded, and
+the chip scoops move vertices along rays from a centre outside the body
+onto a sphere lying inside it. The final linear map (principal axes and
+target axis ratios) has a positive determinant, so it keeps all of that.
+`meteorot_ros.core.shapes.self_intersections` checks every output anyway.
+
+Coordinates are written in centimetres (volumes 0.5-17 cm^3 like the scans);
+`body.load_body` rescales every shape to its equal-volume diameter D anyway.
+"""
+
+from __future__ import annotations
+
+import heapq
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+from . import shapes as _shapes
+
+SET_NAMES = _shapes.LIBRARY_SETS  # fragments, gravel, clay
+SHAPES_PER_SET = 12
+DEFAULT_SEED = 2014
+VOLUME_RANGE_CM3 = (0.5, 17.0)
+B_OVER_A_RANGE = (0.5, 0.9)
+C_OVER_A_RANGE = (0.3, 0.8)
+_SET_INDEX = {name: k for k, name in enumerate(SET_NAMES)}
+_MAX_ATTEMPTS = 20
+
+# how each set is made, for the manifest and the README
+SET_DESCRIPTIONS = {
+    "fragments": (
+        "A random block cut by 7-14 successive random planes (convex polytope "
+        "from scipy HalfspaceIntersection + ConvexHull), refined by "
+        "longest-edge bisection to ~5,000-7,000 facets that stay on their "
+        "face planes; 4 of 12 carry 1-2 conchoidal chip scars (spherical "
+        "scoops, non-convex); a fine roughness (~0.1 % of the size) along "
+        "the vertex normals keeps the faces nearly coplanar and the edges "
+        "sharp."),
+    "gravel": (
+        "A smooth convex pebble: the p-norm (p = 2.5-4.5) gauge of 10-18 "
+        "random half-spaces, a polytope with all edges rounded off, times a "
+        "low-frequency radial perturbation of ~3 %, sampled on a geodesic "
+        "sphere of 5,120 facets; convexity above 0.97."),
+    "clay": (
+        "A lumpy block (gauge of 6-10 half-spaces, p = 5-9) with multi-scale "
+        "radial noise (five octaves), 4-8 Gaussian pits and 1-2 narrow open "
+        "cracks (radial grooves along great-circle arcs), sampled on a "
+        "geodesic sphere of 8,000 facets; clearly non-convex."),
+}
+
+
+@dataclass(frozen=True)
+class GeneratedShape:
+    """One generated mesh (centimetres), before it is written."""
+
+    shape_set: str
+    name: str
+    vertices: np.ndarray  # (V, 3) float
+    faces: np.ndarray     # (F, 3) int, outward
+
+    def trimesh(self) -> trimesh.Trimesh:
+        return trimesh.Trimesh(self.vertices, self.faces, process=False)
+
+
+# --------------------------------------------------------------------------
+# building blocks
+
+def geodesic_sphere(frequency: int):
+    """Unit geodesic sphere: the icosahedron with each face cut into
+    frequency^2 triangles, projected onto the sphere (20 f^2 facets).
+
+    Vertices are keyed by their exact integer barycentric weights on the
+    icosahedron's vertices, so shared edges are shared exactly.
+    """
+    ico = trimesh.creation.icosahedron()
+    base = np.asarray(ico.vertices, dtype=float)
+    index: dict[tuple, int] = {}
+    points: list[np.ndarray] = []
+
+    def vertex(weights):
+        key = tuple(sorted((v, w) for v, w in weights if w > 0))
+        found = index.get(key)
+        if found is None:
+            point = sum(w * base[v] for v, w in key)
+            found = index[key] = len(points)
+            points.append(point / np.linalg.norm(point))
+        return found
+
+    faces = []
+    n = int(frequency)
+    for a, b, c in np.asarray(ico.faces):
+        grid = {}
+        for i in range(n + 1):
+            for j in range(n + 1 - i):
+                grid[i, j] = vertex(((a, n - i - j), (b, i), (c, j)))
+        for i in range(n):
+            for j in range(n - i):
+                faces.append((grid[i, j], grid[i + 1, j], grid[i, j + 1]))
+                if i + j <= n - 2:
+                    faces.append((grid[i + 1, j], grid[i + 1, j + 1], grid[i, j + 1]))
+    return np.array(points), np.array(faces, dtype=np.int64)
+
+
+def _unit(vectors):
+    vectors = np.asarray(vectors, dtype=float)
+    return vectors / np.linalg.norm(vectors, axis=-1, keepdims=True)
+
+
+def _random_directions(rng, count):
+    return _unit(rng.standard_normal((count, 3)))
+
+
+class _Waves:
+    """A random smooth field: sum of plane waves with random directions and
+    phases, unit variance, evaluated at points (on the unit sphere, or in
+    space)."""
+
+    def __init__(self, rng, frequency, count=24):
+        self.wavevectors = _random_directions(rng, count) * frequency
+        self.phases = rng.uniform(0.0, 2.0 * np.pi, count)
+        self.scale = math.sqrt(2.0 / count)
+
+    def __call__(self, points):
+        return self.scale * np.cos(points @ self.wavevectors.T + self.phases).sum(axis=1)
+
+
+def _fractal(rng, points, base_frequency, octaves, exponent):
+    """Multi-scale noise: octaves of doubling frequency, amplitude ~ f^-exponent."""
+    total = np.zeros(len(points))
+    for octave in range(octaves):
+        factor = 2.0 ** octave
+        total += factor ** (-exponent) * _Waves(rng, base_frequency * factor)(points)
+    return total
+
+
+def _spanning_normals(rng, count, directions):
+    """Random unit normals whose half-spaces bound the origin on every side."""
+    while True:
+        normals = _random_directions(rng, count)
+        if np.min(np.max(directions @ normals.T, axis=1)) > 0.3:
+            return normals
+
+
+def _gauge_radius(directions, normals, distances, power):
+    """Radial function of {x: (sum max(0, n.x / d)^p)^(1/p) <= 1}.
+
+    The gauge is convex and positively homogeneous, so the body is convex and
+    r(u) = 1 / gauge(u); the larger p, the sharper the rounded edges.
+    """
+    support = np.maximum(directions @ normals.T / distances, 0.0)
+    peak = support.max(axis=1, keepdims=True)
+    gauge = peak[:, 0] * ((support / peak) ** power).sum(axis=1) ** (1.0 / power)
+    return 1.0 / gauge
+
+
+def _second_moments(vertices, faces):
+    """Volume, centroid and central second-moment tensor of a closed mesh."""
+    props = trimesh.triangles.mass_properties(vertices[faces], density=1.0)
+    inertia = np.asarray(props["inertia"], dtype=float)
+    moments = 0.5 * np.trace(inertia) * np.eye(3) - inertia
+    return float(props["volume"]), np.asarray(props["center_mass"], dtype=float), moments
+
+
+def _fit_to_target(vertices, faces, b_over_a, c_over_a, volume_cm3):
+    """Move to the centroid and principal axes, then scale each axis so that
+    the equivalent (inertia) ellipsoid has exactly the target axis ratios, and
+    the whole to the target volume. The map has a positive determinant."""
+    volume, centre, moments = _second_moments(vertices, faces)
+    eigenvalues, axes = np.linalg.eigh(0.5 * (moments + moments.T))
+    order = np.argsort(eigenvalues)[::-1]  # x: largest second moment (long axis)
+    eigenvalues, axes = eigenvalues[order], axes[:, order]
+    for k in range(3):
+        if axes[np.argmax(np.abs(axes[:, k])), k] < 0.0:
+            axes[:, k] = -axes[:, k]
+    if np.linalg.det(axes) < 0.0:
+        axes[:, 2] = -axes[:, 2]
+    semi = np.sqrt(eigenvalues)
+    target = np.array([1.0, b_over_a, c_over_a])
+    local = (vertices - centre) @ axes
+    local = local * (target / semi)
+    scaled_volume = volume * float(np.prod(target / semi))
+    local *= (volume_cm3 / scaled_volume) ** (1.0 / 3.0)
+    return local
+
+
+# --------------------------------------------------------------------------
+# gravel and clay: radial functions on a geodesic sphere
+
+_SPHERES: dict[int, tuple] = {}
+
+
+def _sphere(frequency):
+    if frequency not in _SPHERES:
+        _SPHERES[frequency] = geodesic_sphere(frequency)
+    return _SPHERES[frequency]
+
+
+def _gravel_radius(rng, directions):
+    normals = _spanning_normals(rng, int(rng.integers(10, 19)), directions)
+    distances = rng.uniform(0.75, 1.0, len(normals))
+    radius = _gauge_radius(directions, normals, distances, rng.uniform(2.5, 4.5))
+    wobble = _fractal(rng, directions, rng.uniform(1.5, 2.5), 2, 1.5)
+    return radius * np.exp(rng.uniform(0.02, 0.035) * wobble)
+
+
+def _arc_distance(directions, start, tangent, length):
+    """Angular distance from each direction to a great-circle arc, and the
+    position along it in [0, 1] (clipped)."""
+    normal = _unit(np.cross(start, tangent))
+    tangent = np.cross(normal, start)
+    out_of_plane = np.arcsin(np.clip(directions @ normal, -1.0, 1.0))
+    angle = np.arctan2(directions @ tangent, directions @ start)
+    along = np.clip(angle / length, 0.0, 1.0)
+    ends = np.cos(along * length)[:, None] * start + np.sin(along * length)[:, None] * tangent
+    distance = np.arccos(np.clip(np.sum(directions * ends, axis=1), -1.0, 1.0))
+    inside = (angle >= 0.0) & (angle <= length)
+    distance = np.where(inside, np.abs(out_of_plane), distance)
+    return distance, angle / length
+
+
+def _clay_radius(rng, directions):
+    normals = _spanning_normals(rng, int(rng.integers(6, 11)), directions)
+    distances = rng.uniform(0.7, 1.0, len(normals))
+    radius = _gauge_radius(directions, normals, distances, rng.uniform(5.0, 9.0))
+    # multi-scale bumps: five octaves from lumps to grains
+    bumps = _fractal(rng, directions, rng.uniform(2.0, 3.0), 5, 1.0)
+    radius = radius * np.exp(rng.uniform(0.06, 0.08) * bumps)
+    # pits: Gaussian depressions
+    for centre in _random_directions(rng, int(rng.integers(4, 9))):
+        width = rng.uniform(0.10, 0.22)
+        depth = rng.uniform(0.08, 0.18)
+        angle = np.arccos(np.clip(directions @ centre, -1.0, 1.0))
+        radius = radius * (1.0 - depth * np.exp(-0.5 * (angle / width) ** 2))
+    # open cracks: narrow grooves along great-circle arcs, deepest mid-way
+    for _ in range(int(rng.integers(1, 3))):
+        start = _random_directions(rng, 1)[0]
+        tangent = _unit(np.cross(start, _random_directions(rng, 1)[0]))
+        length = rng.uniform(0.8, 1.6)
+        distance, along = _arc_distance(directions, start, tangent, length)
+        profile = np.sin(np.pi * np.clip(along, 0.0, 1.0)) ** 0.5
+        width = rng.uniform(0.045, 0.065)
+        depth = rng.uniform(0.18, 0.30)
+        radius = radius * (1.0 - depth * profile * np.exp(-0.5 * (distance / width) ** 2))
+    return radius
+
+
+# --------------------------------------------------------------------------
+# fragments: plane cuts of a block, refined without leaving the faces
+
+def _cut_block(rng):
+    """Vertices of a block cut by successive random planes."""
+    half = np.array([1.0, rng.uniform(0.7, 1.0), rng.uniform(0.5, 0.9)])
+    normals = [np.array(v, dtype=float) for v in np.vstack([np.eye(3), -np.eye(3)])]
+    offsets = [half[k % 3] for k in range(6)]
+    points = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1)
+                       for sz in (-1, 1)]) * half
+    for _ in range(int(rng.integers(7, 15))):
+        normal = _random_directions(rng, 1)[0]
+        support = float(np.max(points @ normal))
+        normals.append(normal)
+        offsets.append(rng.uniform(0.45, 0.85) * support)
+        halfspaces = np.hstack([np.array(normals), -np.array(offsets)[:, None]])
+        points = HalfspaceIntersection(halfspaces, np.zeros(3)).intersections
+        points = _merge_close(points, 0.03)
+    return points
+
+
+def _merge_close(points, tolerance):
+    """Greedy merge of points closer than `tolerance` (keeps the first)."""
+    kept = []
+    for p in points:
+        if all(np.linalg.norm(p - q) >= tolerance for q in kept):
+            kept.append(p)
+    return np.array(kept)
+
+
+def _convex_mesh(points):
+    hull = ConvexHull(points)
+    faces = np.array(hull.simplices, dtype=np.int64)
+    centre = points[hull.vertices].mean(axis=0)
+    tri = points[faces]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    flip = np.einsum("ij,ij->i", normal, tri[:, 0] - centre) < 0.0
+    faces[flip] = faces[flip][:, ::-1]
+    used, faces = np.unique(faces, return_inverse=True)
+    return points[used].copy(), faces.reshape(-1, 3)
+
+
+def _bisect_to(vertices, faces, target_faces):
+    """Split the longest edge of the mesh until it has `target_faces` facets.
+
+    The globally longest edge is the longest edge of both its triangles
+    (Rivara bisection): triangles keep bounded angles, each new vertex lies
+    on its edge (so on the face planes), and the mesh stays conforming.
+    """
+    points = [np.asarray(v, dtype=float) for v in vertices]
+    tris = [list(map(int, f)) for f in faces]
+    edge_faces: dict[tuple, list] = {}
+    heap = []
+
+    def add_edge(a, b, face):
+        key = (a, b) if a < b else (b, a)
+        owners = edge_faces.setdefault(key, [])
+        owners.append(face)
+        if len(owners) == 1:
+            length = float(np.sum((points[a] - points[b]) ** 2))
+            heapq.heappush(heap, (-length, key))
+
+    for f, (a, b, c) in enumerate(tris):
+        add_edge(a, b, f)
+        add_edge(b, c, f)
+        add_edge(c, a, f)
+
+    def drop_edge(a, b, face):
+        key = (a, b) if a < b else (b, a)
+        edge_faces[key].remove(face)
+
+    while len(tris) < target_faces:
+        _, key = heapq.heappop(heap)
+        owners = edge_faces.get(key)
+        if not owners:
+            continue
+        a, b = key
+        m = len(points)
+        points.append(0.5 * (points[a] + points[b]))
+        del edge_faces[key]
+        for face in list(owners):
+            tri = tris[face]
+            k = tri.index(a)
+            if tri[(k + 1) % 3] == b:
+                p, q, c = a, b, tri[(k + 2) % 3]
+            else:
+                p, q, c = b, a, tri[(k + 1) % 3]
+            new = len(tris)
+            drop_edge(q, c, face)
+            tris[face] = [p, m, c]
+            tris.append([m, q, c])
+            add_edge(p, m, face)
+            add_edge(m, c, face)
+            add_edge(m, q, new)
+            add_edge(q, c, new)
+            add_edge(c, m, new)
+    return np.array(points), np.array(tris, dtype=np.int64)
+
+
+def _vertex_normals(vertices, faces):
+    tri = vertices[faces]
+    weighted = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    normals = np.zeros_like(vertices)
+    for k in range(3):
+        np.add.at(normals, faces[:, k], weighted)
+    return _unit(normals)
+
+
+def _chip(rng, vertices, faces):
+    """Carve a conchoidal scar: push the vertices inside a sphere whose centre
+    lies outside the body along rays from that centre onto the sphere.
+
+    Refused (returns None) unless every moved vertex faces the centre, so the
+    rays run inward and the scoop stays inside the body (no overlap)."""
+    size = float(np.ptp(vertices, axis=0).max())
+    direction = _random_directions(rng, 1)[0]
+    radius = rng.uniform(0.35, 0.7) * size
+    depth = rng.uniform(0.06, 0.12) * size
+    support = float(np.max(vertices @ direction))
+    centre = direction * (support + radius - depth)
+    offset = vertices - centre
+    distance = np.linalg.norm(offset, axis=1)
+    inside = distance < radius
+    if inside.sum() < 30:
+        return None
+    normals = _vertex_normals(vertices, faces)
+    if np.any(np.einsum("ij,ij->i", normals[inside], offset[inside])
+              > -0.2 * distance[inside]):
+        return None
+    moved = vertices.copy()
+    moved[inside] = centre + offset[inside] * (radius / distance[inside])[:, None]
+    return moved
+
+
+def _fragment_mesh(rng, index):
+    points = _cut_block(rng)
+    vertices, faces = _convex_mesh(points)
+    target = 2 * int(rng.integers(2500, 3500))
+    vertices, faces = _bisect_to(vertices, faces, target)
+    chips = 0 if index % 3 else int(rng.integers(1, 3))  # 4 of 12 are chips
+    made = 0
+    while made < chips:
+        carved = _chip(rng, vertices, faces)
+        if carved is not None:
+            vertices = carved
+            made += 1
+    return vertices, faces
+
+
+def _roughen(rng, vertices, faces, amplitude, wavelength):
+    """Fine roughness along the vertex normals (two octaves)."""
+    size = float(np.ptp(vertices, axis=0).max())
+    normals = _vertex_normals(vertices, faces)
+    points = vertices / size
+    field = (_Waves(rng, 2 * np.pi / wavelength)(points)
+             + 0.5 * _Waves(rng, np.pi / wavelength)(points))
+    return vertices + (amplitude * size * field)[:, None] * normals
+
+
+# --------------------------------------------------------------------------
+# the library
+
+def _targets(rng):
+    """Per set: 12 (b/a, c/a) pairs, each ratio stratified over its range and
+    paired at random (with c/a < b/a - 0.03), and log-uniform volumes."""
+    n = SHAPES_PER_SET
+    b_lo, b_hi = B_OVER_A_RANGE
+    c_lo, c_hi = C_OVER_A_RANGE
+    b = b_lo + (b_hi - b_lo) * (np.arange(n) + rng.uniform(0.0, 1.0, n)) / n
+    c = c_lo + (c_hi - c_lo) * (np.arange(n) + rng.uniform(0.0, 1.0, n)) / n
+    for _ in range(10_000):
+        order = rng.permutation(n)
+        if np.all(c[order] < b - 0.03):
+            break
+    else:  # the sorted pairing always satisfies it
+        order = np.arange(n)
+    volume = np.exp(rng.uniform(np.log(0.55), np.log(16.5), n))  # inside 0.5-17
+    return b, c[order], volume
+
+
+def generate_shape(shape_set: str, index: int, seed: int = DEFAULT_SEED) -> GeneratedShape:
+    """Shape `index` (0-11) of `shape_set`, from its own seed sequence."""
+    if shape_set not in _SET_INDEX:
+        raise ValueError(f"unknown shape set {shape_set!r} (expected one of {SET_NAMES})")
+    b, c, volume = _targets(np.random.default_rng([seed, _SET_INDEX[shape_set], 1000]))
+    for attempt in range(_MAX_ATTEMPTS):
+        rng = np.random.default_rng([seed, _SET_INDEX[shape_set], index, attempt])
+        if shape_set == "fragments":
+            vertices, faces = _fragment_mesh(rng, index)
+        else:
+            frequency = 16 if shape_set == "gravel" else 20
+            directions, faces = _sphere(frequency)
+            radius = (_gravel_radius if shape_set == "gravel" else _clay_radius)(rng, directions)
+            vertices = directions * radius[:, None]
+        vertices = _fit_to_target(vertices, faces, b[index], c[index], volume[index])
+        if shape_set == "fragments":
+            vertices = _roughen(rng, vertices, faces, 0.0006, 0.06)
+        # what will be stored: float32 coordinates
+        vertices = vertices.astype(np.float32).astype(float)
+        mesh = trimesh.Trimesh(vertices, faces, process=False)
+        if (mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0
+                and np.all(mesh.area_faces > 0) and _shapes.self_intersections(mesh) == 0):
+            return GeneratedShape(shape_set, f"{shape_set}_{index + 1:02d}", vertices, faces)
+    raise RuntimeError(f"{shape_set} shape {index}: no valid mesh in {_MAX_ATTEMPTS} attempts")
+
+
+def ply_bytes(vertices, faces, comment: str = "") -> bytes:
+    """A binary little-endian PLY: float32 vertices, uchar/int32 faces."""
+    vertices = np.ascontiguousarray(vertices, dtype="<f4")
+    faces = np.asarray(faces)
+    header = ["ply", "format binary_little_endian 1.0"]
+    if comment:
+        header.append(f"comment {comment}")
+    header += [f"element vertex {len(vertices)}", "property float x",
+               "property float y", "property float z",
+               f"element face {len(faces)}",
+               "property list uchar int vertex_indices", "end_header"]
+    record = np.zeros(len(faces), dtype=[("n", "u1"), ("v", "<i4", (3,))])
+    record["n"] = 3
+    record["v"] = faces
+    return ("\n".join(header) + "\n").encode("ascii") + vertices.tobytes() + record.tobytes()
+
+
+def write_library(out_dir, seed: int = DEFAULT_SEED, *, directions: int = 300,
+                  progress=None) -> Path:
+    """Generate the 36 shapes into out_dir/<set>/<name>.ply and write the
+    manifest (out_dir/manifest.json). Returns the manifest path."""
+    out_dir = Path(out_dir)
+    records = []
+    for shape_set in SET_NAMES:
+        folder = out_dir / shape_set
+        folder.mkdir(parents=True, exist_ok=True)
+        for index in range(SHAPES_PER_SET):
+            shape = generate_shape(shape_set, index, seed)
+            path = folder / f"{shape.name}.ply"
+            data = ply_bytes(shape.vertices, shape.faces,
+                             f"meteorot synthetic {shape_set} shape {shape.name} "
+                             f"(seed {seed}, units cm)")
+            path.write_bytes(data)
+            record = _shapes.describe_shape(path, shape_set=shape_set,
+                                               directions=directions, root=out_dir)
+            records.append(record)
+            if progress is not None:
+                progress(record)
+    manifest = _shapes.build_manifest(records, seed=seed, directions=directions,
+                                         descriptions=SET_DESCRIPTIONS)
+    path = out_dir / _shapes.MANIFEST_NAME
+    path.write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
+    return path
+

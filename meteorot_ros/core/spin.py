@@ -1,0 +1,133 @@
+"""Final spin-state analysis (physics spec section 7).
+
+From the principal moments, the body-frame angular velocity and the attitude:
+angular momentum L (comet frame), rotational energy E, dynamic inertia
+Id = |L|^2 / (2E), the rotation mode (LAM if Id < I2, SAM if Id > I2,
+principal-axis rotation when Id is within a tolerance of I1 or I3) and the
+tumbling angle: the time-mean angle between L and w over the torque-free
+(Euler-Poinsot) motion that follows, computed from the closed-form solution
+with Jacobi elliptic functions (Landau & Lifshitz, Mechanics, section 37).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import ellipj, ellipk
+
+from .final_state import RotationMode, angle_between_deg
+
+PRINCIPAL_TOLERANCE = 1e-6     # |Id - I1| / I1 (or I3) below which rotation is principal
+TUMBLING_SAMPLES = 4096        # midpoint samples over a quarter nutation period
+
+
+def rotate(q_xyzw, vector) -> np.ndarray:
+    """Rotate a body-frame vector into the comet frame by q = (x, y, z, w)."""
+    x, y, z, w = q_xyzw
+    v = np.asarray(vector, dtype=float)
+    u = np.array([x, y, z])
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def classify(inertia, dynamic_inertia: float, tolerance: float = PRINCIPAL_TOLERANCE) -> RotationMode:
+    i1, i2, i3 = (float(v) for v in inertia)
+    if not math.isfinite(dynamic_inertia):
+        return RotationMode.NONE
+    if abs(dynamic_inertia - i1) <= tolerance * i1:
+        return RotationMode.PRINCIPAL_LONG
+    if abs(dynamic_inertia - i3) <= tolerance * i3:
+        return RotationMode.PRINCIPAL_SHORT
+    return RotationMode.LAM if dynamic_inertia < i2 else RotationMode.SAM
+
+
+def torque_free_amplitudes(inertia, angular_momentum: float, energy: float):
+    """Euler-Poinsot solution: (amplitudes (3,), which component is dn, k^2, K(k)).
+
+    In SAM (L^2 > 2 E I2) w = (A1 cn, A2 sn, A3 dn)(tau); in LAM the roles of
+    axes 1 and 3 swap: w = (A1 dn, A2 sn, A3 cn)(tau). Time enters only through
+    tau = lambda t, so a time mean is a mean over tau in [0, K(k)).
+    """
+    i1, i2, i3 = (float(v) for v in inertia)
+    l2 = angular_momentum * angular_momentum
+    two_e = 2.0 * energy
+    a = max(two_e * i3 - l2, 0.0)       # >= 0: L^2 <= 2 E I3
+    b = max(l2 - two_e * i1, 0.0)       # >= 0: L^2 >= 2 E I1
+    if l2 >= two_e * i2:                # SAM: rotation about the short (I3) axis
+        amplitudes = np.array([math.sqrt(a / (i1 * (i3 - i1))),
+                               math.sqrt(a / (i2 * (i3 - i2))) if i3 > i2 else 0.0,
+                               math.sqrt(b / (i3 * (i3 - i1)))])
+        m = (i2 - i1) * a / ((i3 - i2) * b) if (i3 > i2 and b > 0.0) else 0.0
+        dn_axis = 2
+    else:                               # LAM: rotation about the long (I1) axis
+        amplitudes = np.array([math.sqrt(a / (i1 * (i3 - i1))),
+                               math.sqrt(b / (i2 * (i2 - i1))) if i2 > i1 else 0.0,
+                               math.sqrt(b / (i3 * (i3 - i1)))])
+        m = (i3 - i2) * b / ((i2 - i1) * a) if (i2 > i1 and a > 0.0) else 0.0
+        dn_axis = 0
+    m = min(max(m, 0.0), 1.0 - 1e-15)   # the separatrix itself has an infinite period
+    return amplitudes, dn_axis, m, float(ellipk(m))
+
+
+def mean_tumbling_angle(inertia, w_body, samples: int = TUMBLING_SAMPLES) -> float:
+    """Time-mean angle between L and w over the torque-free motion [deg]."""
+    inertia = np.asarray(inertia, dtype=float)
+    w = np.asarray(w_body, dtype=float)
+    l_body = inertia * w
+    l = float(np.linalg.norm(l_body))
+    energy = 0.5 * float(np.dot(w, l_body))
+    if l == 0.0 or energy == 0.0:
+        return math.nan
+    amplitudes, dn_axis, m, quarter = torque_free_amplitudes(inertia, l, energy)
+    tau = (np.arange(samples) + 0.5) * (quarter / samples)
+    sn, cn, dn, _ = ellipj(tau, m)
+    components = np.empty((samples, 3))
+    components[:, 1] = amplitudes[1] * sn
+    components[:, dn_axis] = amplitudes[dn_axis] * dn
+    components[:, 2 - dn_axis] = amplitudes[2 - dn_axis] * cn
+    lw = components * inertia
+    cos = np.sum(lw * components, axis=1) / (
+        np.linalg.norm(lw, axis=1) * np.linalg.norm(components, axis=1))
+    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))).mean())
+
+
+@dataclass(frozen=True)
+class SpinState:
+    angular_momentum: np.ndarray     # L in the comet frame
+    rotational_energy: float
+    dynamic_inertia: float
+    mode: RotationMode
+    tumbling_angle: float            # deg
+    l_flow_angle: float              # deg
+    spin_frequency: float            # Hz
+
+
+def spin_state(inertia, w_body, attitude_xyzw, flow_direction,
+               tolerance: float = PRINCIPAL_TOLERANCE) -> SpinState:
+    """Every rotational quantity of section 7 from the final (I, w, q, e)."""
+    inertia = np.asarray(inertia, dtype=float)
+    w = np.asarray(w_body, dtype=float)
+    l_body = inertia * w
+    energy = 0.5 * float(np.dot(w, l_body))
+    l_comet = rotate(attitude_xyzw, l_body)
+    l_norm = float(np.linalg.norm(l_body))
+    if energy > 0.0:
+        dynamic_inertia = l_norm * l_norm / (2.0 * energy)
+        mode = classify(inertia, dynamic_inertia, tolerance)
+        if mode in (RotationMode.PRINCIPAL_LONG, RotationMode.PRINCIPAL_SHORT):
+            tumbling = 0.0
+        else:
+            tumbling = mean_tumbling_angle(inertia, w)
+    else:
+        dynamic_inertia, mode, tumbling = math.nan, RotationMode.NONE, math.nan
+    return SpinState(
+        angular_momentum=l_comet,
+        rotational_energy=energy,
+        dynamic_inertia=dynamic_inertia,
+        mode=mode,
+        tumbling_angle=tumbling,
+        l_flow_angle=angle_between_deg(l_comet, flow_direction),
+        spin_frequency=float(np.linalg.norm(w)) / (2.0 * math.pi),
+    )
