@@ -488,8 +488,9 @@ class BagWriter:
         self._topics: dict[str, _Topic] = {}
         self._lock = threading.Lock()
         self._writing: set[int] = set()     # thread ids inside write()/add_topic()
-        self._close_pending = False
+        self._close_pending: int | None = None   # thread that must close on leaving
         self._after_close: list = []
+        self._closing: int | None = None          # thread inside close()
         self._closed = False
         self._file = _McapFile(self._folder / self._file_name, chunk_size,
                                _COMPRESSION[compression], fsync=fsync)
@@ -539,12 +540,11 @@ class BagWriter:
 
     def _leave(self, ident: int) -> None:
         self._writing.discard(ident)
-        if self._close_pending and not self._writing:
-            self._close_pending = False
-            self.close()
-            then, self._after_close = self._after_close, []
-            for callback in then:
-                callback()          # e.g. the chained signal action; may raise
+        if self._close_pending == ident:
+            # the close a signal handler asked for while this thread was in
+            # write(): do it now (waits for other writers), then its follow-up
+            self._close_pending = None
+            self.close()            # runs the follow-ups (may raise, e.g. KeyboardInterrupt)
 
     def add_topic(self, name: str, msgtype: str, offered_qos_profiles_yaml: str = "",
                   type_hash: str = "", *, message_definition: str | None = None) -> None:
@@ -658,8 +658,11 @@ class BagWriter:
         soon as that call has finished, run ``then()`` after it and return
         False.  (A signal handler should not raise inside write(): the MCAP
         writer would be left mid-record; install_signal_close uses this.)"""
-        if not self._closed and threading.get_ident() in self._writing:
-            self._close_pending = True
+        ident = threading.get_ident()
+        if self._closing == ident or (not self._closed and ident in self._writing):
+            # mid-write, or a second signal while this thread is closing
+            if self._closing != ident:
+                self._close_pending = ident
             if then is not None:
                 self._after_close.append(then)
             return False
@@ -674,15 +677,22 @@ class BagWriter:
         if threading.get_ident() in self._writing:
             # A signal handler interrupted write()/add_topic() of this thread:
             # the mcap writer is mid-record, so close when that call returns.
-            self._close_pending = True
+            self._close_pending = threading.get_ident()
             return
         with self._lock:
             if self._closed:
                 return
             self._closed = True
-            info = self._metadata()
-            self._file.finish(_dump_yaml(info).strip())
-            _write_metadata_file(self._folder, info)
+            self._closing = threading.get_ident()
+            try:
+                info = self._metadata()
+                self._file.finish(_dump_yaml(info).strip())
+                _write_metadata_file(self._folder, info)
+            finally:
+                self._closing = None
+        then, self._after_close = self._after_close, []
+        for callback in then:
+            callback()              # follow-ups of deferred requests; may raise
 
 
 def _hash_text(type_hash: Any) -> str:

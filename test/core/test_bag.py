@@ -602,6 +602,11 @@ CHILD = textwrap.dedent("""
             writer.write(topic, data, log, pub)   # ... these three are not
         print("ready", flush=True)
         time.sleep(60)
+    elif mode == "kill-auto":
+        for topic, data, log, pub in items:
+            writer.write(topic, data, log, pub)   # no flush: only finished chunks
+        print("ready", flush=True)
+        time.sleep(60)
     else:
         bag.install_signal_close(writer)
         k = 0
@@ -630,21 +635,26 @@ def run_child(tmp_path, mode, plan):
     return proc, folder, items
 
 
-@pytest.mark.parametrize("mode", ["kill"])
-def test_sigkilled_recorder_leaves_its_flushed_messages(tmp_path, plan, mode):
+@pytest.mark.parametrize("mode", ["kill", "kill-auto"])
+def test_sigkilled_recorder_leaves_its_finished_chunks(tmp_path, plan, mode):
     proc, folder, items = run_child(tmp_path, mode, plan)
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=10)
     assert proc.returncode == -signal.SIGKILL
     assert not (folder / "metadata.yaml").exists()
     got = list(bag.read_bag(folder))
+    if mode == "kill":      # flushed explicitly: all but the last three survive
+        n = len(items) - 3
+    else:                   # the chunks the writer finished on its own survive
+        n = len(got)
+        assert len(items) // 4 < n < len(items)
     assert [(m.topic, m.data, m.log_time_ns) for m in got] == [
-        (t, d, log) for t, d, log, _ in items[:-3]]
+        (t, d, log) for t, d, log, _ in items[:n]]
     info = bag.repair_bag(folder, keep_original=False)
-    assert info.message_count == len(items) - 3 and not (folder / "child_kill_0.mcap.broken"
-                                                         ).exists()
+    assert info.message_count == n
+    assert not list(folder.glob("*.broken")) and not list(folder.glob("*.repairing"))
     with AnyReader([folder]) as reader:
-        assert reader.message_count == len(items) - 3
+        assert reader.message_count == n
         for conn, _, raw in reader.messages():
             reader.deserialize(raw, conn.msgtype)
 
@@ -710,3 +720,21 @@ def test_bag_modules_never_import_rclpy():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=60)
     assert out.stdout.strip() == "ok", out.stderr
+
+
+def test_a_second_signal_during_close_waits_for_the_close(tmp_path):
+    writer = bag.BagWriter(tmp_path / "twice")
+    writer.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+    writer.write("/clock", cdr(Clock()), T0)
+    real = writer._file.finish
+    order = []
+
+    def finish(*args):
+        # a second signal arrives while the footer is being written
+        assert writer.request_close(then=lambda: order.append(bag.bag_info(
+            tmp_path / "twice").complete)) is False
+        real(*args)
+
+    writer._file.finish = finish
+    writer.close()
+    assert order == [True]
