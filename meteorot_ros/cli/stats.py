@@ -20,6 +20,8 @@ def register(subparsers):
     p.add_argument("bag", metavar="BAG", help="bag folder (or .mcap file)")
     p.add_argument("--json", metavar="FILE", help="write the summary as JSON")
     p.add_argument("--plots", metavar="DIR", help="draw the histograms into DIR")
+    p.add_argument("--view", metavar="PNG",
+                   help="render a 3-D view of the bag's markers at their poses (matplotlib)")
     p.add_argument("--n-bootstrap", type=int, default=None,
                    help="bootstrap resamples (default: what the recorder used, else 1000)")
     p.add_argument("--bootstrap-seed", type=int, default=0)
@@ -133,4 +135,7 @@ def stats_command(args) -> int:
         paths = render_plots(args.bag, args.plots, n_bootstrap=args.n_bootstrap,
                              seed=args.bootstrap_seed)
         print(f"plots: {', '.join(str(p) for p in paths) or '(none)'}")
+    if args.view:
+        from meteorot_ros.ros.bag_view import render_bag_view
+        print(f"view: {render_bag_view(args.bag, args.view)}")
     return 0

@@ -86,8 +86,9 @@ def recorder_qos(topic: str) -> QoSProfile:
 
 def profile_from_dict(data: dict) -> QoSProfile:
     """Inverse of `profile_dict` (for replay: offer what was recorded)."""
-    history = HistoryPolicy.KEEP_ALL if str(data.get("history")) == "keep_all" \
-        else HistoryPolicy.KEEP_LAST
+    # discovered endpoints report history "unknown": replay then keeps all
+    history = HistoryPolicy.KEEP_LAST if str(data.get("history")) == "keep_last" \
+        else HistoryPolicy.KEEP_ALL
     reliability = ReliabilityPolicy.BEST_EFFORT if str(data.get("reliability")) == \
         "best_effort" else ReliabilityPolicy.RELIABLE
     durability = DurabilityPolicy.TRANSIENT_LOCAL if str(data.get("durability")) == \

@@ -1,0 +1,127 @@
+"""A 3-D view of a bag: the markers at their poses in the `comet` frame.
+
+Everything drawn comes from the bag's own messages, decoded through
+`conversions`: the Marker meshes (TRIANGLE_LIST, body frame) placed at their
+recorded poses, the Odometry positions as flight paths, and the nucleus
+radius from the first sample of each flight (the release point lies on the
+surface). Meteoroids are centimetres across and fly 100 km, so the meshes
+are enlarged by a stated factor; the right panel shows one meteoroid's
+successive markers side by side at their true attitudes (its tumbling).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+
+def load_view_data(bag):
+    """{meteoroid id: {"markers": [(t, Marker)], "path": (N, 3) positions}}."""
+    from rclpy.serialization import deserialize_message
+    from meteorot_ros.core.bag import read_bag
+    from meteorot_ros.ros import conversions as conv
+    data = {}
+    for record in read_bag(bag, topics=[conv.TOPIC_MARKER, conv.TOPIC_ODOMETRY]):
+        if record.topic == conv.TOPIC_MARKER:
+            msg = deserialize_message(record.data, conv.Marker)
+            entry = data.setdefault(int(msg.id), {"markers": [], "path": []})
+            entry["markers"].append((conv.stamp_to_seconds(msg.header.stamp), msg))
+        else:
+            msg = deserialize_message(record.data, conv.Odometry)
+            mid = conv.meteoroid_id_of(msg)
+            p = msg.pose.pose.position
+            data.setdefault(mid, {"markers": [], "path": []})["path"].append((p.x, p.y, p.z))
+    for entry in data.values():
+        entry["path"] = np.array(entry["path"], dtype=float).reshape(-1, 3)
+        entry["markers"].sort(key=lambda item: item[0])
+    return data
+
+
+def _triangles(msg, enlarge: float, about=None):
+    """Marker triangles in `comet`, the mesh enlarged about its pose."""
+    from meteorot_ros.ros import conversions as conv
+    pos = msg.pose.position
+    centre = np.array([pos.x, pos.y, pos.z]) if about is None else np.asarray(about)
+    tri = conv.marker_triangles(msg) - np.array([pos.x, pos.y, pos.z])
+    return centre + enlarge * tri
+
+
+def render_bag_view(bag, path, *, max_meteoroids: int = 12, title: str | None = None) -> Path:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    data = load_view_data(bag)
+    ids = sorted(i for i, e in data.items() if e["markers"])[:max_meteoroids]
+    if not ids:
+        raise ValueError(f"bag {bag}: no /meteorot/marker messages to draw")
+    starts = [data[i]["path"][0] for i in ids if len(data[i]["path"])]
+    radius = float(np.median([np.linalg.norm(p) for p in starts])) if starts else 1.0
+    extent = max(float(np.max(np.abs(data[i]["path"]))) for i in ids if len(data[i]["path"]))
+    size = max(float(np.ptp(conv_points(data[ids[0]]["markers"][0][1]), axis=0).max()), 1e-9)
+    target = 0.06 * extent / size
+    decade = 10 ** math.floor(math.log10(target))
+    enlarge = max(m * decade for m in (1, 2, 5) if m * decade <= target)
+
+    fig = plt.figure(figsize=(13, 6.2))
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    u, v = np.mgrid[0:2 * np.pi:40j, 0:np.pi:20j]
+    ax.plot_surface(radius * np.cos(u) * np.sin(v), radius * np.sin(u) * np.sin(v),
+                    radius * np.cos(v), color="0.55", alpha=0.5, linewidth=0)
+    colours = plt.cm.viridis(np.linspace(0.0, 0.9, len(ids)))
+    for colour, mid in zip(colours, ids):
+        entry = data[mid]
+        if len(entry["path"]):
+            p = entry["path"]
+            ax.plot(p[:, 0], p[:, 1], p[:, 2], color=colour, lw=0.8)
+        for _, msg in entry["markers"]:
+            poly = Poly3DCollection(_triangles(msg, enlarge), facecolor=colour,
+                                    edgecolor="none", alpha=0.9)
+            ax.add_collection3d(poly)
+    lim = 1.05 * extent
+    side = max(0.12 * lim, 1.5 * radius, max(float(np.max(np.abs(data[i]["path"][:, 1:])))
+                                             for i in ids if len(data[i]["path"])) * 1.2)
+    ax.set_xlim(-1.2 * radius, lim)
+    ax.set_ylim(-side, side)
+    ax.set_zlim(-side, side)
+    ax.set_box_aspect((lim + 1.2 * radius, 2 * side, 2 * side))
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.set_title(f"{len(ids)} meteoroids in the comet frame (meshes x{enlarge:g}),\n"
+                 f"nucleus R = {radius / 1e3:.2f} km, from {Path(bag).name}", fontsize=10)
+
+    # one meteoroid: its markers side by side, true attitudes, in flight order
+    mid = max(ids, key=lambda i: len(data[i]["markers"]))
+    markers = data[mid]["markers"][:8]
+    ax2 = fig.add_subplot(1, 2, 2, projection="3d")
+    spacing = 1.6 * size
+    for k, (t, msg) in enumerate(markers):
+        tri = _triangles(msg, 1.0, about=(k * spacing, 0.0, 0.0))
+        ax2.add_collection3d(Poly3DCollection(tri, facecolor=plt.cm.copper(0.3 + 0.08 * k),
+                                              edgecolor="0.2", linewidth=0.1))
+        ax2.text(k * spacing, 0.0, -0.9 * size, f"t={t:.0f}s", fontsize=7, ha="center")
+    half = 0.6 * spacing
+    ax2.set_xlim(-half, (len(markers) - 1) * spacing + half)
+    ax2.set_ylim(-half, half)
+    ax2.set_zlim(-half, half)
+    ax2.set_box_aspect((len(markers) * 2 * half, 2 * half, 2 * half))
+    ax2.view_init(elev=20, azim=-75)
+    ax2.set_axis_off()
+    ax2.set_title(f"meteoroid_{mid}: marker attitude (comet frame) at successive "
+                  f"samples", fontsize=10)
+    fig.suptitle(title or "meteorot bag: visualization_msgs/Marker at its pose in `comet`",
+                 fontsize=12)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def conv_points(msg) -> np.ndarray:
+    return np.array([[p.x, p.y, p.z] for p in msg.points], dtype=float)
