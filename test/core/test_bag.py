@@ -6,10 +6,8 @@ the bags are read back with `rosbags` (folder and bare .mcap),
 """
 
 import array
-import io
 import os
 import pickle
-import shutil
 import signal
 import subprocess
 import sys
