@@ -288,3 +288,31 @@ def integrate_segment(y, t, h, t_stop, steps, max_steps, outer_radius, lifted_of
             return FELL_BACK, t, h, steps, lifted_off
         if not last:
             h = h_step * factor
+
+
+@njit(cache=True)
+def rhs_benchmark_loop(y, count, table, column, size, mass, inertia, mu, nucleus_radius,
+                       production_flux, u_max, speed, log_density):
+    """`count` rhs evaluations (the benchmark's machine-speed baseline)."""
+    wrench = np.empty(6)
+    dy = np.empty(STATE_SIZE)
+    total = 0.0
+    for i in range(count):
+        y[12] = 0.3 + 1e-9 * i
+        rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
+            production_flux, u_max, speed, log_density, wrench, dy)
+        total += dy[3]
+    return total
+
+
+@njit(cache=True)
+def table_benchmark_loop(table, column, directions, loops):
+    """`loops` passes of compiled table lookups over the given directions."""
+    out = np.empty(6)
+    total = 0.0
+    for _ in range(loops):
+        for k in range(directions.shape[0]):
+            table_coefficients(table, directions[k, 0], directions[k, 1], directions[k, 2],
+                               column, out)
+            total += out[0]
+    return total

@@ -1,0 +1,35 @@
+"""`meteorot bench`: ejections per core-second and force/torque evaluation cost."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "bench", help="benchmark the physics core",
+        description="Ejections per core-second for D = 1 mm, 1 cm, 10 cm at r = 0.33 and "
+                    "1 AU (M2002-050, diffuse, shadowing on), and the cost of one "
+                    "force/torque evaluation, direct facet sum vs direction table.")
+    parser.add_argument("--count", type=int, default=5,
+                        help="random attitudes per (D, r) (default %(default)s)")
+    parser.add_argument("--out", default="bench.json", help="JSON file (default %(default)s)")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..benchmark import format_benchmark, run_benchmark
+    if args.count < 1:
+        raise ValueError(f"--count must be >= 1, got {args.count!r}")
+
+    def progress(size, r_au, seed, cost):
+        print(f"  D={size:g} m r={r_au:g} AU attitude {seed}: {cost:.3f} core-s",
+              file=sys.stderr, flush=True)
+
+    result = run_benchmark(count=args.count, progress=progress)
+    print(format_benchmark(result))
+    Path(args.out).write_text(json.dumps(result, indent=2))
+    print(f"\nwritten: {args.out}")
+    return 0

@@ -1,0 +1,67 @@
+"""Command-line options shared by the commands that build one ejection.
+
+Turning the parsed options into core objects happens here once: the comet,
+the gas model, the body (a mesh file, or the project's generated rock when
+no shape is given) and the integrator settings.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from ..core.body import Body, body_from_mesh, load_body
+from ..core.comet import ENCKE, Comet
+from ..core.drag import INTERACTIONS
+from ..core.ejection import IntegratorSettings
+from ..core.gas import GAS_MODEL_NAMES, GasModel, gas_model
+from ..core.reference_bodies import perturbed_icosphere_mesh
+
+DEFAULT_SHAPE_NAME = "perturbed_icosphere"
+
+
+def add_physics_options(parser: argparse.ArgumentParser, *, size_default=0.01) -> None:
+    parser.add_argument("--shape", metavar="PATH",
+                        help="meteoroid mesh (STL/OBJ/PLY); default: the project's generated "
+                             "irregular rock (perturbed icosphere, 5,120 facets)")
+    parser.add_argument("--size", type=float, default=size_default, metavar="D",
+                        help="equal-volume diameter D [m] (default %(default)s)")
+    parser.add_argument("--density", type=float, default=1600.0,
+                        help="bulk density [kg m^-3] (default %(default)s)")
+    parser.add_argument("--gas-model", default="M2002-050", metavar="NAME",
+                        help=f"gas ejection model: {', '.join(GAS_MODEL_NAMES)} "
+                             f"(default %(default)s)")
+    parser.add_argument("--interaction", default="diffuse", metavar="LAW",
+                        help=f"gas-surface interaction: {', '.join(INTERACTIONS)} "
+                             f"(default %(default)s)")
+    parser.add_argument("--r-au", type=float, default=1.0, metavar="R",
+                        help="heliocentric distance at release [AU] (default %(default)s)")
+    parser.add_argument("--no-shadowing", action="store_true",
+                        help="switch self-shadowing off (every facet facing the flow gets gas)")
+    parser.add_argument("--rtol", type=float, default=IntegratorSettings.rtol,
+                        help="relative tolerance of the integrator (default %(default)s)")
+    parser.add_argument("--comet-radius", type=float, default=ENCKE.radius,
+                        help="nucleus radius Rc [m] (default: 2P/Encke, %(default)s)")
+    parser.add_argument("--comet-mass", type=float, default=ENCKE.mass,
+                        help="nucleus mass Mc [kg] (default: 2P/Encke, %(default)s)")
+
+
+def comet_from(args) -> Comet:
+    return Comet(name=ENCKE.name, radius=args.comet_radius, mass=args.comet_mass,
+                 perihelion_au=ENCKE.perihelion_au,
+                 semi_major_axis_au=ENCKE.semi_major_axis_au)
+
+
+def gas_model_from(args) -> GasModel:
+    return gas_model(args.gas_model)
+
+
+def body_from(args) -> Body:
+    if args.shape:
+        return load_body(args.shape, args.size, args.density)
+    return body_from_mesh(perturbed_icosphere_mesh(), args.size, args.density,
+                          name=DEFAULT_SHAPE_NAME, shape_set="generated",
+                          source="meteorot_ros.core.reference_bodies.perturbed_icosphere_mesh")
+
+
+def settings_from(args) -> IntegratorSettings:
+    return IntegratorSettings(rtol=args.rtol)
