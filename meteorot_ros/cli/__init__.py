@@ -19,6 +19,8 @@ SUBCOMMAND_MODULES = (
     "eject",
     "estimate",
     "bench",
+    "campaign",
+    "report",
 )
 
 

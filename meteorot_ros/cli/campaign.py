@@ -1,0 +1,71 @@
+"""`meteorot campaign CONFIG`: run or resume a Monte Carlo campaign.
+
+Runs every configuration of the campaign file (gas models x interactions x
+sizes) with N meteoroids each, appending the results to
+DIR/results.parquet/ batch by batch with a progress bar (rate, ETA). A
+killed run resumes where it stopped on the next call with the same DIR.
+When every meteoroid is done the report (summary.json, table.md/.csv,
+figures) is written; see `meteorot report`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def register(subparsers):
+    parser = subparsers.add_parser(
+        "campaign", help="run or resume a Monte Carlo campaign (config/table1.yaml, presets)",
+        description=__doc__.split("\n\n", 1)[1] if "\n\n" in __doc__ else None)
+    parser.add_argument("config", help="campaign file (YAML), e.g. config/table1.yaml")
+    parser.add_argument("--per-config", type=int, default=None, metavar="N",
+                        help="meteoroids per configuration (default: the file's per_config)")
+    parser.add_argument("--workers", type=int, default=1, metavar="W",
+                        help="local worker processes (default 1: in this process)")
+    parser.add_argument("--out", default=None, metavar="DIR",
+                        help="campaign folder (default: out/<campaign name>)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="run on a Dask distributed cluster at ADDRESS "
+                             "(e.g. tcp://127.0.0.1:8786) instead of local processes")
+    parser.add_argument("--batch-size", type=int, default=None, metavar="B",
+                        help="meteoroids per checkpointed batch (default: automatic)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--no-report", action="store_true",
+                        help="do not write the report at the end")
+    parser.set_defaults(func=run)
+    return parser
+
+
+def _resolve_config(name: str) -> Path:
+    path = Path(name)
+    if path.is_file():
+        return path
+    from meteorot_ros.resources import config_directory
+    for candidate in (config_directory() / name, config_directory() / f"{name}.yaml"):
+        if candidate.is_file():
+            return candidate
+    raise ValueError(f"campaign file {name}: no such file")
+
+
+def run(args) -> int:
+    from meteorot_ros.core.campaign import load_config, run_campaign
+    from meteorot_ros.core.report import format_deviations
+
+    if args.batch_size is not None and args.batch_size < 1:
+        raise ValueError(f"--batch-size must be >= 1, got {args.batch_size!r}")
+    config = load_config(_resolve_config(args.config))
+    out = Path(args.out) if args.out else Path("out") / config.name
+    result = run_campaign(config, out, per_config=args.per_config, workers=args.workers,
+                          scheduler=args.scheduler, progress=not args.no_progress,
+                          batch_size=args.batch_size, report=not args.no_report)
+    done = result.already_done + result.simulated
+    print(f"campaign {config.name}: {done}/{result.total} meteoroids in {out} "
+          f"({result.simulated} run now on {result.executor}, "
+          f"{result.already_done} found, {result.wall_time:.1f} s)")
+    if result.report:
+        summary = result.report
+        print(f"report: {out / 'summary.json'}, {out / 'table.md'}, {out / 'table.csv'}, "
+              f"{len([f for f in summary['files'] if f.endswith('.png')])} figures")
+        for interaction, fit in summary["fits"].items():
+            print(f"  fit {interaction}: xi0 = {fit['xi0']}, beta = {fit['beta']}")
+    return 0
