@@ -1,0 +1,25 @@
+"""`meteorot` for the ROS tests: the real CLI, or only its ROS subcommands
+while other subcommand modules of the working tree are still missing."""
+
+import importlib
+import sys
+
+from meteorot_ros import cli
+
+try:
+    cli.build_parser()
+except ImportError:                       # another developer's module not there yet
+    import argparse
+
+    def build_parser():
+        parser = argparse.ArgumentParser(prog="meteorot")
+        sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+        sub.required = True
+        for name in ("run", "stats", "replay"):
+            importlib.import_module(f"meteorot_ros.cli.{name}").register(sub)
+        return parser
+
+    cli.build_parser = build_parser
+
+if __name__ == "__main__":
+    sys.exit(cli.main(sys.argv[1:]))
