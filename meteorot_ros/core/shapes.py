@@ -233,13 +233,16 @@ def planar_fraction(mesh: trimesh.Trimesh, radius: float = PLANAR_RADIUS,
     centres = np.asarray(mesh.triangles_center)
     normals = np.asarray(mesh.face_normals)
     areas = np.asarray(mesh.area_faces)
-    neighbours = cKDTree(centres).query_ball_point(centres, radius * size)
-    cos_limit = math.cos(math.radians(angle_deg))
-    planar = np.zeros(len(centres), dtype=bool)
-    for i, idx in enumerate(neighbours):
-        idx = np.asarray(idx)
-        close = normals[idx] @ normals[i] >= cos_limit
-        planar[i] = areas[idx][close].sum() >= share * areas[idx].sum()
+    pairs = cKDTree(centres).query_pairs(radius * size, output_type="ndarray")
+    i, j = pairs[:, 0], pairs[:, 1]
+    close = np.einsum("ij,ij->i", normals[i], normals[j]) >= math.cos(math.radians(angle_deg))
+    total = areas.copy()                   # each facet is its own neighbour
+    np.add.at(total, i, areas[j])
+    np.add.at(total, j, areas[i])
+    aligned = areas.copy()
+    np.add.at(aligned, i[close], areas[j[close]])
+    np.add.at(aligned, j[close], areas[i[close]])
+    planar = aligned >= share * total
     return float(areas[planar].sum() / areas.sum())
 
 

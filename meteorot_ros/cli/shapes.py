@@ -1,0 +1,130 @@
+"""`meteorot shapes generate|render|check`: the shape library.
+
+    meteorot shapes generate [--out DIR] [--seed N] [--directions N]
+    meteorot shapes render   [--shapes DIR] [--out FILE]
+    meteorot shapes check    [--shapes DIR] [--recompute] [--asymmetry]
+
+`--shapes DIR` (here and on every command that uses shapes, through
+`add_shapes_argument`) names a folder whose subfolders are sets of STL, OBJ
+or PLY meshes, such as real scans; the default is the shipped library.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from .. import resources
+
+
+def add_shapes_argument(parser: argparse.ArgumentParser) -> None:
+    """The common `--shapes DIR` option (for every command that uses shapes)."""
+    parser.add_argument(
+        "--shapes", metavar="DIR", type=Path, default=None,
+        help="folder whose subfolders are sets of STL/OBJ/PLY meshes "
+             "(default: the shipped library, shapes/)")
+
+
+def shapes_argument(args) -> Path:
+    """The shape folder an `add_shapes_argument` parser was given."""
+    value = getattr(args, "shapes", None)
+    return Path(value) if value is not None else resources.shapes_directory()
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "shapes", help="generate, render and check the shape library",
+        description="The meteoroid shape library: 12 fragments, 12 gravel, 12 clay.")
+    commands = parser.add_subparsers(dest="shapes_command", metavar="ACTION")
+    commands.required = True
+
+    generate = commands.add_parser(
+        "generate", help="regenerate the synthetic library (deterministic)")
+    generate.add_argument("--out", metavar="DIR", type=Path, default=None,
+                          help="output folder (default: the package's shapes/)")
+    generate.add_argument("--seed", type=int, default=None,
+                          help="generator seed (default: the shipped library's)")
+    generate.add_argument("--directions", type=int, default=None,
+                          help="flow directions for the asymmetry means (default 300)")
+    generate.set_defaults(func=_generate)
+
+    render = commands.add_parser("render", help="draw a PNG contact sheet, one row per set")
+    add_shapes_argument(render)
+    render.add_argument("--out", metavar="FILE", type=Path, default=None,
+                        help="PNG file (default: <shapes>/contact_sheet.png)")
+    render.set_defaults(func=_render)
+
+    check = commands.add_parser(
+        "check", help="validate every mesh; compare the manifest with the files")
+    add_shapes_argument(check)
+    check.add_argument("--recompute", action="store_true",
+                       help="recompute every manifest statistic from the files (slow)")
+    check.add_argument("--asymmetry", action="store_true",
+                       help="also print the asymmetries of shapes without a manifest")
+    check.set_defaults(func=_check)
+
+
+def _generate(args) -> int:
+    from ..core import shape_generator, shapes
+
+    out = args.out if args.out is not None else resources.shapes_directory()
+    seed = shape_generator.DEFAULT_SEED if args.seed is None else args.seed
+    directions = shapes.ASYMMETRY_DIRECTIONS if args.directions is None else args.directions
+    if directions < 10:
+        raise ValueError(f"--directions must be at least 10, got {directions}")
+
+    def progress(record):
+        print(f"{record['file']:28s} {record['facets']:6d} facets  "
+              f"b/a {record['b_over_a']:.3f}  c/a {record['c_over_a']:.3f}  "
+              f"convexity {record['convexity']:.4f}  asymmetry (diffuse, shadowed) "
+              f"{record['asymmetry']['diffuse_shadowed']:.4f}", flush=True)
+
+    manifest = shape_generator.write_library(out, seed, directions=directions,
+                                             progress=progress)
+    print(f"wrote {manifest}")
+    return 0
+
+
+def _render(args) -> int:
+    from ..core import contact_sheet, shapes
+
+    directory = shapes_argument(args)
+    sets = shapes.load_bodies(directory, 1.0)
+    out = args.out if args.out is not None else directory / shapes.CONTACT_SHEET_NAME
+    contact_sheet.render_contact_sheet(sets, out)
+    print(f"wrote {out}")
+    return 0
+
+
+def _check(args) -> int:
+    from ..core import shapes
+
+    directory = shapes_argument(args)
+    sets = shapes.validate_shape_sets(directory)  # MeshError -> exit 2
+    problems = []
+    manifest = None
+    if (directory / shapes.MANIFEST_NAME).is_file():
+        manifest = shapes.read_manifest(directory)
+        problems += shapes.manifest_mismatches(manifest, recompute=args.recompute)
+        problems += shapes.range_violations(manifest)
+    for name, paths in sets.items():
+        print(f"{name}: {len(paths)} shapes")
+        for path in paths:
+            mesh = shapes.check_mesh_file(path, self_intersection=False)
+            stats = shapes.shape_statistics(mesh)
+            line = (f"  {path.name:24s} {stats.facets:6d} facets  b/a {stats.b_over_a:.3f}  "
+                    f"c/a {stats.c_over_a:.3f}  convexity {stats.convexity:.4f}  "
+                    f"crease {stats.crease_index:.2f}  planar {stats.planar_fraction:.2f}")
+            if args.asymmetry and manifest is None:
+                from ..core.body import body_from_mesh
+                body = body_from_mesh(mesh, 1.0, name=path.stem)
+                values = shapes.asymmetries(body)
+                line += "  asymmetry " + " ".join(f"{v:.4f}" for v in values.values())
+            print(line)
+    for problem in problems:
+        print(f"problem: {problem}")
+    if problems:
+        print(f"{len(problems)} problems")
+        return 1
+    print("all shapes valid" + (", manifest matches" if manifest else ""))
+    return 0
