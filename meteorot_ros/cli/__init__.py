@@ -21,10 +21,6 @@ SUBCOMMAND_MODULES = (
     "bench",
     "campaign",
     "report",
-    "shapes",
-    "run",
-    "stats",
-    "replay",
 )
 
 
