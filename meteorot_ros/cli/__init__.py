@@ -21,6 +21,10 @@ SUBCOMMAND_MODULES = (
     "bench",
     "campaign",
     "report",
+    "shapes",
+    "run",
+    "stats",
+    "replay",
 )
 
 
