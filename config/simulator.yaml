@@ -21,6 +21,7 @@
     # [first_index, first_index + count) ranges of the same seed
     count: 100
     first_index: 0
+    configuration: 0              # campaign configuration index c (ids c * 10^7 + i)
     seed: 1
     # streams (docs/ros-interface.md)
     sample_interval: 60.0         # sim seconds between trajectory samples (0: none)

@@ -218,10 +218,12 @@ class PopulationComplete:
     count: int
     published: dict               # topic -> number of messages published
     end_time: float               # sim time at the end [s]
+    first_id: int = -1            # meteoroid id of first_index (-1: = first_index)
 
     @property
     def meteoroid_ids(self) -> range:
-        return range(self.first_index, self.first_index + self.count)
+        start = self.first_index if self.first_id < 0 else self.first_id
+        return range(start, start + self.count)
 
 
 def population_complete_msg(done: PopulationComplete) -> DiagnosticArray:
@@ -229,6 +231,7 @@ def population_complete_msg(done: PopulationComplete) -> DiagnosticArray:
               KeyValue(key="seed", value=str(int(done.seed))),
               KeyValue(key="first_index", value=str(int(done.first_index))),
               KeyValue(key="count", value=str(int(done.count))),
+              KeyValue(key="first_id", value=str(int(done.first_id))),
               KeyValue(key="end_time", value=repr(float(done.end_time)))]
     values += [KeyValue(key=f"published:{topic}", value=str(int(n)))
                for topic, n in sorted(done.published.items())]
@@ -248,7 +251,8 @@ def population_complete_from_msg(msg: DiagnosticArray) -> PopulationComplete:
     return PopulationComplete(source=values["source"], seed=int(values["seed"]),
                               first_index=int(values["first_index"]),
                               count=int(values["count"]), published=published,
-                              end_time=float(values["end_time"]))
+                              end_time=float(values["end_time"]),
+                              first_id=int(values.get("first_id", -1)))
 
 
 # --- trajectory samples --------------------------------------------------------

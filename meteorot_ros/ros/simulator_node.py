@@ -85,6 +85,10 @@ PARAMETERS = {
     "first_index": (0, _descriptor(
         "population index (and meteoroid id) of the first meteoroid: shards use "
         "disjoint index ranges of one population", I, int_range=(0, 2**31 - 1))),
+    "configuration": (0, _descriptor(
+        "configuration index c of the campaign this population reproduces: meteoroid i "
+        "draws from SeedSequence(seed, spawn_key=(c, i)); its id is c * 10^7 + i", I,
+        int_range=(0, 200))),
     "seed": (1, _descriptor("campaign seed; meteoroid i derives from (seed, i)", I,
                             int_range=(0, 2**31 - 1))),
     "sample_interval": (60.0, _descriptor(
@@ -161,97 +165,103 @@ def _comet(params):
     return ENCKE
 
 
-def _shape_files(params) -> list:
-    """Mesh files of the configured shape sets, as (shape_set, path), sorted."""
-    if params["shape"]:
-        return [("custom", Path(params["shape"]))]
-    from meteorot_ros.core import shapes
-    sets = shapes.shape_sets(params["shapes_directory"] or None)
-    files = []
-    for name in params["shape_sets"]:
-        if name not in sets:
-            raise ValueError(f"parameter 'shape_sets': no shape set {name!r} "
-                             f"(available: {', '.join(sorted(sets))})")
-        files += [(name, Path(p)) for p in sets[name]]
-    return files
+def campaign_config(params: dict):
+    """The simulator's population as a one-configuration campaign (core.campaign).
+
+    The simulator draws meteoroid i exactly as a campaign does: from
+    SeedSequence(seed, spawn_key=(configuration, i)), shape first (over the
+    shapes of the chosen sets in the campaign's order), then attitude, then
+    release. So a simulator, a shard of simulators and `meteorot campaign`
+    with the same seed give the same meteoroids.
+    """
+    from meteorot_ros.core import campaign
+    integrator = []
+    if params["rtol"] > 0.0:
+        integrator.append(("rtol", float(params["rtol"])))
+    if params["max_time"] > 0.0:
+        integrator.append(("max_time", float(params["max_time"])))
+    if params["max_steps"] > 0:
+        integrator.append(("max_steps", int(params["max_steps"])))
+    return campaign.CampaignConfig(
+        name="ros_simulator", seed=int(params["seed"]), per_config=int(params["count"]),
+        comet=_comet(params), density=float(params["density"]),
+        gas_models=(campaign.GasSpec(params["gas_model"]),),
+        interactions=(params["interaction"],), sizes=(float(params["size"]),),
+        shape_sets=tuple(params["shape_sets"]),
+        shapes_directory=params["shapes_directory"] or None,
+        shadowing=bool(params["shadowing"]), integrator=tuple(sorted(integrator)))
 
 
-@dataclass(frozen=True)
-class Member:
-    """Meteoroid `index` of a population: everything eject() needs."""
+class _Context:
+    """Per-process caches (campaign.WorkerContext), plus a single-mesh override."""
 
-    index: int
-    seed: int                 # the meteoroid's own seed (recorded in its FinalState)
-    shape_set: str
-    shape_path: str
-    attitude: tuple           # (x, y, z, w) body -> comet at release
-    release: object           # ejection.Release
+    _instances: dict = {}
 
+    @classmethod
+    def get(cls, params: dict):
+        import json
+        key = json.dumps(params, sort_keys=True)
+        if key not in cls._instances:
+            cls._instances.clear()
+            cls._instances[key] = cls(params)
+        return cls._instances[key]
 
-_BODY_CACHE: dict = {}
-_SAMPLER_CACHE: dict = {}
+    def __init__(self, params):
+        from meteorot_ros.core import campaign
+        from meteorot_ros.core.orbit import KeplerOrbit, ReleaseSampler
+        self.params = params
+        self.config = campaign_config(params)
+        if params["shape"]:
+            # one mesh instead of the library: the same draws, one shape to pick
+            self.context = None
+            self.shapes = [("custom", Path(params["shape"]))]
+            self.settings = self.config.settings()
+            self.gas = self.config.gas_models[0].build()
+            self.sampler = ReleaseSampler(KeplerOrbit.of(self.config.comet), self.gas)
+            self._bodies = {}
+        else:
+            self.context = campaign.WorkerContext(self.config)
+            self.shapes = self.context.shapes
+            self.settings = self.context.settings
+            self.gas = self.context.gas[self.config.gas_models[0]]
+            self.sampler = self.context.samplers[self.config.gas_models[0]]
 
+    def body(self, shape_index: int):
+        size = float(self.params["size"])
+        if self.context is not None:
+            return self.context.body(shape_index, size)
+        if shape_index not in self._bodies:
+            from meteorot_ros.core.body import load_body
+            shape_set, path = self.shapes[shape_index]
+            self._bodies[shape_index] = load_body(path, size, self.config.density,
+                                                  shape_set=shape_set)
+        return self._bodies[shape_index]
 
-def _body(shape_set: str, path: str, size: float, density: float):
-    key = (shape_set, path, size, density)
-    if key not in _BODY_CACHE:
-        from meteorot_ros.core.body import load_body
-        _BODY_CACHE[key] = load_body(path, size, density, shape_set=shape_set)
-    return _BODY_CACHE[key]
-
-
-def _sampler(params):
-    from meteorot_ros.core.gas import gas_model
-    from meteorot_ros.core.orbit import KeplerOrbit, ReleaseSampler
-    key = (params["gas_model"], params["comet"])
-    if key not in _SAMPLER_CACHE:
-        comet = _comet(params)
-        orbit = KeplerOrbit.of(comet)
-        _SAMPLER_CACHE[key] = ReleaseSampler(orbit, gas_model(params["gas_model"]))
-    return _SAMPLER_CACHE[key]
-
-
-def member(params: dict, index: int, shape_files=None) -> Member:
-    """Meteoroid `index`: shape, attitude and release from (seed, index) alone."""
-    import numpy as np
-    from meteorot_ros.core import ejection
-    files = shape_files if shape_files is not None else _shape_files(params)
-    sequence = np.random.SeedSequence([int(params["seed"]), int(index)])
-    rng = np.random.default_rng(sequence)
-    shape_set, path = files[int(rng.integers(len(files)))]
-    attitude = tuple(float(v) for v in ejection.random_attitude(rng))
-    r_au, nu = _sampler(params).sample(rng)
-    meteoroid_seed = int(sequence.generate_state(1, dtype=np.uint32)[0])
-    return Member(index=int(index), seed=meteoroid_seed, shape_set=shape_set,
-                  shape_path=str(path), attitude=attitude,
-                  release=ejection.Release(r_au=r_au, true_anomaly=nu))
+    def table(self, body):
+        if self.context is not None:
+            return self.context.table(body)
+        from meteorot_ros.core.drag import DirectionTable
+        return DirectionTable.for_body(body, self.config.shadowing, None,
+                                       self.settings.table_resolution)
 
 
 def integrate_member(params: dict, index: int) -> MemberResult:
     """Integrate meteoroid `index` of the population (also in a worker process)."""
-    import dataclasses
-    from meteorot_ros.core import ejection
-    from meteorot_ros.core.gas import gas_model
-    m = member(params, index)
-    body = _body(m.shape_set, m.shape_path, float(params["size"]), float(params["density"]))
-    settings = ejection.IntegratorSettings()
-    overrides = {}
-    if params["rtol"] > 0.0:
-        overrides["rtol"] = float(params["rtol"])
-    if params["max_time"] > 0.0:
-        overrides["max_time"] = float(params["max_time"])
-    if params["max_steps"] > 0:
-        overrides["max_steps"] = int(params["max_steps"])
-    if overrides:
-        settings = dataclasses.replace(settings, **overrides)
+    import numpy as np
+    from meteorot_ros.core import campaign
+    from meteorot_ros.core.ejection import Release, eject
+    ctx = _Context.get(params)
+    draw = campaign.draw_meteoroid(ctx.config.seed, int(params["configuration"]), int(index),
+                                   len(ctx.shapes), ctx.sampler)
+    body = ctx.body(draw.shape_index)
     samples = []
     interval = float(params["sample_interval"])
-    state = ejection.eject(body, _comet(params), gas_model(params["gas_model"]),
-                           params["interaction"], m.release, m.attitude,
-                           shadowing=bool(params["shadowing"]), settings=settings,
-                           meteoroid_id=int(index), seed=m.seed,
-                           sample_interval=interval if interval > 0.0 else None,
-                           on_sample=samples.append if interval > 0.0 else None)
+    state = eject(body, ctx.config.comet, ctx.gas, params["interaction"],
+                  Release(draw.r_au, draw.true_anomaly), np.array(draw.attitude),
+                  shadowing=ctx.config.shadowing, settings=ctx.settings,
+                  meteoroid_id=draw.meteoroid_id, seed=draw.seed, table=ctx.table(body),
+                  sample_interval=interval if interval > 0.0 else None,
+                  on_sample=samples.append if interval > 0.0 else None)
     mesh = conv.decimate_mesh(body.vertices, body.faces, int(params["marker_triangles"]))
     return MemberResult(index=int(index), state=state, samples=samples, mass=float(body.mass),
                         inertia=tuple(float(v) for v in body.inertia), mesh=mesh)
@@ -301,6 +311,11 @@ class SimulatorNode(Node):
                 raise ValueError(f"parameter {name!r}: {exc}") from None
             values[name] = self.get_parameter(name).value
         validate(values)
+        try:
+            _Context.get(values)            # shapes, gas model, orbit: refuse them now
+        except (ValueError, OSError) as exc:
+            raise ValueError(f"parameters shape_sets / shapes_directory / shape: {exc}") \
+                from None
         self.params = values
         self.add_on_set_parameters_callback(self._on_set_parameters)
         depth = int(values["trajectory_depth"])
@@ -437,9 +452,11 @@ class SimulatorNode(Node):
     def publish_complete(self, first: int, count: int, end_time: float) -> None:
         published = dict(self.published)
         published[conv.TOPIC_FINAL_STATE] += 1          # the marker itself
+        from meteorot_ros.core.campaign import ID_STRIDE
         done = conv.PopulationComplete(
             source=self.get_fully_qualified_name(), seed=int(self.params["seed"]),
-            first_index=first, count=count, published=published, end_time=end_time)
+            first_index=first, count=count, published=published, end_time=end_time,
+            first_id=int(self.params["configuration"]) * ID_STRIDE + first)
         self._publish(conv.TOPIC_FINAL_STATE, conv.population_complete_msg(done))
         self.wait_for_acks()
 
