@@ -31,8 +31,8 @@ class Body:
 
     The mesh is expressed in the body frame: origin at the centre of mass,
     x along the axis of the smallest moment of inertia (I1), z along the
-    largest (I3). `unit_vertices` is the same mesh scaled to D = 1 m, whose
-    content hash keys the drag direction tables (they scale as D^2 and D^3).
+    largest (I3). The content hash of the mesh as given keys the drag
+    direction tables, which are computed at D = 1 m (they scale as D^2, D^3).
     """
 
     name: str
@@ -47,7 +47,7 @@ class Body:
     normals: np.ndarray         # (F, 3) unit outward normals
     areas: np.ndarray           # (F,) [m^2]
     centroids: np.ndarray       # (F, 3) facet centroids relative to the CoM [m]
-    content_hash: str           # sha256 of the unit-size principal-frame mesh
+    content_hash: str           # sha256 of the mesh as given (vertices, faces)
 
     @property
     def facet_count(self) -> int:
@@ -136,10 +136,10 @@ def body_from_mesh(mesh: trimesh.Trimesh, size: float, density: float = 1600.0, 
     unit_vertices = (vertices - com) @ axes
     unit_vertices = np.ascontiguousarray(unit_vertices)
     faces = np.ascontiguousarray(np.asarray(mesh.faces, dtype=np.int64))
-    # round before hashing so that last-bit noise of the eigensolver does not
-    # split the cache; 1e-12 of the size is far below any physical effect
+    # the key of the direction-table cache: the mesh exactly as given (its
+    # principal frame, and so its table, follow from it deterministically)
     digest = hashlib.sha256()
-    digest.update(np.round(unit_vertices, 12).astype("<f8").tobytes())
+    digest.update(np.ascontiguousarray(mesh.vertices, dtype="<f8").tobytes())
     digest.update(faces.astype("<i8").tobytes())
     content_hash = digest.hexdigest()
 
