@@ -181,6 +181,11 @@ def _fail(source, where, message):
 
 
 def _number(source, where, value, *, low=None, high=None, integer=False, strict_low=True):
+    if isinstance(value, str) and not integer:
+        try:                          # YAML 1.1 reads 9.2e13 (no sign, no dot) as text
+            value = float(value)
+        except ValueError:
+            pass
     ok_type = isinstance(value, int) if integer else isinstance(value, (int, float))
     if isinstance(value, bool) or not ok_type or not math.isfinite(value):
         _fail(source, where, f"must be {'an integer' if integer else 'a finite number'}, "

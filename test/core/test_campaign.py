@@ -1,0 +1,324 @@
+"""Campaigns: configuration, seeds, executors, checkpoint/resume, report (issue 4).
+
+The real-physics runs use a tiny shape library (3 sets x 2 rough icospheres
+of 320 facets), 1 cm bodies, a loose tolerance and a 3 Rc outer boundary, so
+that each ejection costs a fraction of a second; the machinery under test
+(seeds, executors, part files, resume) is the same as for the full study.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+from scipy import stats
+
+from meteorot_ros.core import campaign as cp
+from meteorot_ros.core.comet import ENCKE
+from meteorot_ros.core.gas import gas_model
+from meteorot_ros.core.orbit import KeplerOrbit, ReleaseSampler
+
+REPO = Path(__file__).resolve().parents[2]
+CONFIG_DIR = REPO / "config"
+
+
+@pytest.fixture(scope="session")
+def library(tmp_path_factory):
+    from meteorot_ros.core.reference_bodies import perturbed_icosphere_mesh
+    root = tmp_path_factory.mktemp("shapes")
+    for k, name in enumerate(("clay", "fragments", "gravel")):
+        (root / name).mkdir()
+        for j in range(2):
+            perturbed_icosphere_mesh(seed=10 * k + j, subdivisions=2).export(
+                root / name / f"{name}{j}.stl")
+    return root
+
+
+@pytest.fixture(scope="session")
+def small_raw(library, tmp_path_factory):
+    """A small campaign mapping: 2 configurations x 6 meteoroids of 1 cm."""
+    return {
+        "name": "small", "seed": 11, "per_config": 6,
+        "gas_models": ["M2002-050", "J1995-100"], "interactions": ["diffuse"],
+        "sizes": [0.01], "shapes": {"directory": str(library)},
+        "integrator": {"rtol": 1e-6, "outer_radius": 3.0},
+        "statistics": {"bootstrap": 50},
+        "table_cache": str(tmp_path_factory.mktemp("tables")),
+    }
+
+
+@pytest.fixture(scope="session")
+def serial_run(small_raw, tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial")
+    run = cp.run_campaign(cp.parse_config(small_raw), out, progress=False)
+    return out, run
+
+
+def _frame(out):
+    return cp.ResultsStore(out).read().drop(columns="wall_time")
+
+
+# -- configuration -------------------------------------------------------------
+@pytest.mark.parametrize("change, message", [
+    ({"sizes": [0.01, -0.1]}, "sizes[1]: must be > 0.0, got -0.1"),
+    ({"interactions": ["specular", "rough"]}, "interactions[1]: must be one of"),
+    ({"gas_models": ["M2002-050", "X9"]}, "gas_models[1]: unknown gas model 'X9'"),
+    ({"comet": {"radius": "big"}}, "comet.radius: must be a finite number, got 'big'"),
+    ({"comet": {"perihelion_au": 3.0, "semi_major_axis_au": 2.0}}, "comet:"),
+    ({"per_config": 0}, "per_config: must be > 0"),
+    ({"seed": 1.5}, "seed: must be an integer"),
+    ({"sizez": [1]}, "sizez: unknown key"),
+    ({"integrator": {"rtoll": 1e-6}}, "integrator.rtoll: unknown setting"),
+    ({"integrator": {"rtol": -1.0}}, "integrator: integrator setting rtol"),
+    ({"meteoroid": {"density": 0}}, "meteoroid.density: must be > 0.0"),
+    ({"shadowing": "yes"}, "shadowing: must be true or false"),
+    ({"gas_models": ["M2002-050", {"name": "J1995-100", "overrides": {"gamma": 3.0}}]},
+     "gas_models[1]: gas model J1995-100: gamma"),
+])
+def test_config_validation_names_the_bad_value(small_raw, change, message):
+    raw = {**small_raw, **change}
+    with pytest.raises(ValueError) as info:
+        cp.parse_config(raw, "bad.yaml")
+    assert str(info.value).startswith("bad.yaml: ")
+    assert message in str(info.value)
+
+
+def test_presets_and_reference_study():
+    names = {"table1", "encke", "encke_small_nucleus", "tempel_tuttle"}
+    assert names <= {p.stem for p in CONFIG_DIR.glob("*.yaml")}
+    configs = {n: cp.load_config(CONFIG_DIR / f"{n}.yaml") for n in names}
+    t1 = configs["table1"]
+    assert len(t1.configurations()) == 18
+    assert [c.gas.name for c in t1.configurations()[::6]] == ["M2002-050", "M2002-002",
+                                                                "J1995-100"]
+    assert t1.interactions == ("specular", "diffuse") and t1.sizes == (0.001, 0.01, 0.1)
+    assert (t1.comet.radius, t1.comet.mass, t1.density) == (3950.0, 9.2e13, 1600.0)
+    small = configs["encke_small_nucleus"]
+    assert (small.comet.radius, small.comet.mass, small.density) == (2400.0, 5.8e13, 2500.0)
+    tt = configs["tempel_tuttle"]
+    assert (tt.comet.radius, tt.comet.mass, tt.comet.perihelion_au,
+            tt.comet.semi_major_axis_au, tt.density) == (1800.0, 1.2e13, 0.976, 10.33, 400.0)
+    for c in configs.values():
+        assert len(c.configurations()) == 18
+        # the release sampler works on every preset's orbit for every gas model
+        for g in c.gas_models:
+            ReleaseSampler(KeplerOrbit.of(c.comet), g.build())
+    # the config round-trips through campaign.json
+    assert cp.config_from_dict(json.loads(json.dumps(t1.as_dict()))).as_dict() == t1.as_dict()
+
+
+def test_reference_study_draws_from_the_36_shapes():
+    shapes = cp.load_config(CONFIG_DIR / "table1.yaml").shape_paths()
+    assert len(shapes) == 36
+    assert sorted({s for s, _ in shapes}) == ["clay", "fragments", "gravel"]
+
+
+# -- seeds --------------------------------------------------------------------------
+def test_meteoroid_draws_are_seeded_per_meteoroid():
+    sampler = ReleaseSampler(KeplerOrbit.of(ENCKE), gas_model("M2002-050"))
+    a = cp.draw_meteoroid(5, 3, 17, 36, sampler)
+    assert a == cp.draw_meteoroid(5, 3, 17, 36, sampler)
+    assert a.meteoroid_id == 3 * cp.ID_STRIDE + 17
+    assert a != cp.draw_meteoroid(5, 3, 18, 36, sampler)
+    assert a != cp.draw_meteoroid(5, 4, 17, 36, sampler)
+    assert a != cp.draw_meteoroid(6, 3, 17, 36, sampler)
+    assert 0 <= a.seed < 2 ** 63
+    assert abs(np.linalg.norm(a.attitude) - 1.0) < 1e-12
+    # shapes uniform over the 36 (chi-square), releases production-weighted (KS)
+    draws = [cp.draw_meteoroid(1, 0, i, 36, sampler) for i in range(3600)]
+    counts = np.bincount([d.shape_index for d in draws], minlength=36)
+    assert stats.chisquare(counts).pvalue > 1e-3
+    from meteorot_ros.core.orbit import energy_balance_cdf
+    r = [d.r_au for d in draws]
+    assert stats.kstest(r, lambda x: energy_balance_cdf(x, sampler.orbit, 3.0)).pvalue > 1e-3
+
+
+def test_plan_batches_hand_computed(small_raw):
+    config = cp.parse_config(small_raw)
+    done = {0: {2, 3, 4}}
+    batches = cp.plan_batches(config, 10, done, 3)
+    got = [(b.configuration, b.start, b.stop) for b in batches]
+    # round-robin: first runs of each configuration, then the second runs, ...
+    assert got == [(0, 0, 2), (1, 0, 3), (0, 5, 8), (1, 3, 6), (0, 8, 10), (1, 6, 9),
+                   (1, 9, 10)]
+    covered = sorted((b.configuration, i) for b in batches for i in b.indices)
+    assert covered == sorted({(0, i) for i in range(10)} - {(0, 2), (0, 3), (0, 4)}
+                             | {(1, i) for i in range(10)})
+    assert cp.plan_batches(config, 6, {0: set(range(6)), 1: set(range(6))}, 3) == []
+
+
+# -- real runs: executors, determinism -------------------------------------------------
+def test_serial_campaign_results_and_report(serial_run):
+    out, run = serial_run
+    assert (run.total, run.simulated, run.already_done) == (12, 12, 0)
+    raw = pd.read_parquet(out / cp.RESULTS_DIR)        # the results file, as pandas reads it
+    assert len(raw) == 12
+    assert not raw.duplicated(["configuration", "index"]).any()
+    assert set(raw["gas_model"]) == {"M2002-050", "J1995-100"}
+    assert (raw["meteoroid_id"] == raw["configuration"] * cp.ID_STRIDE + raw["index"]).all()
+    assert (raw["release_r_au"] < 3.0).all() and (raw["release_r_au"] >= 0.33 - 1e-9).all()
+    assert raw["outcome"].isin(["ejected", "fell_back", "no_liftoff"]).all()
+    for name in ("summary.json", "table.md", "table.csv", "fit.csv", "deviations.csv",
+                 "log_f_1cm.png", "tumbling_angle.png", "l_flow_angle.png",
+                 "xi_vs_size.png"):
+        assert (out / name).is_file(), name
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["meteoroids"] == 12
+    assert [c["gas_model"] for c in summary["configurations"]] == ["M2002-050", "J1995-100"]
+    table = pd.read_csv(out / "table.csv")
+    assert len(table) == 2 and "f_median_err" in table and "n_fell_back" in table
+    assert "| M2002-050 | diffuse | 1 cm |" in (out / "table.md").read_text()
+
+
+def test_two_processes_equal_serial_bit_for_bit(serial_run, small_raw, tmp_path):
+    out, _ = serial_run
+    run = cp.run_campaign(cp.parse_config(small_raw), tmp_path, workers=2, batch_size=2,
+                          progress=False, report=False)
+    assert run.executor == "processes" and run.simulated == 12
+    pd.testing.assert_frame_equal(_frame(tmp_path), _frame(out), check_exact=True)
+
+
+def test_dask_local_cluster_equals_serial_bit_for_bit(serial_run, small_raw, tmp_path):
+    from distributed import LocalCluster
+    out, _ = serial_run
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        run = cp.run_campaign(cp.parse_config(small_raw), tmp_path,
+                              scheduler=cluster.scheduler_address, batch_size=5,
+                              progress=False, report=False)
+    assert run.executor == "dask" and run.simulated == 12
+    pd.testing.assert_frame_equal(_frame(tmp_path), _frame(out), check_exact=True)
+
+
+# -- checkpointing and resume ------------------------------------------------------------
+def test_resume_after_sigkill_equals_uninterrupted_run(serial_run, small_raw, tmp_path):
+    out, _ = serial_run
+    target = tmp_path / "killed"
+    config_file = tmp_path / "small.yaml"
+    config_file.write_text(yaml.safe_dump(small_raw))
+    script = textwrap.dedent(f"""
+        from meteorot_ros.core.campaign import load_config, run_campaign
+        if __name__ == "__main__":
+            run_campaign(load_config({str(config_file)!r}), {str(target)!r}, batch_size=1,
+                         progress=False)
+    """)
+    env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    proc = subprocess.Popen([sys.executable, "-c", script], env=env, start_new_session=True)
+    results = target / cp.RESULTS_DIR
+    deadline = time.monotonic() + 120
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if results.is_dir() and len(list(results.glob("part-*.parquet"))) >= 3:
+                break
+            time.sleep(0.02)
+        assert proc.poll() is None, "the campaign ended before it could be killed"
+        os.killpg(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=30)
+    assert proc.returncode == -signal.SIGKILL
+    parts = sorted(results.glob("part-*.parquet"))
+    assert 3 <= len(parts) < 12
+    for p in parts:                       # every part on disk is complete and readable
+        assert len(pd.read_parquet(p)) == 1
+    # a half-written temporary file, as a kill during a write leaves, is ignored and removed
+    (results / ".tmp-part-c000-i0000099-0000100.parquet.1").write_bytes(b"PAR1 garbage")
+    run = cp.run_campaign(cp.load_config(config_file), target, batch_size=1, progress=False)
+    assert run.already_done == len(parts) and run.simulated == 12 - len(parts)
+    assert not list(results.glob(".tmp-*"))
+    raw = pd.read_parquet(results)
+    assert len(raw) == 12 and not raw.duplicated(["configuration", "index"]).any()
+    pd.testing.assert_frame_equal(_frame(target), _frame(out), check_exact=True)
+    # a further call finds everything done and runs nothing
+    again = cp.run_campaign(cp.load_config(config_file), target, progress=False, report=False)
+    assert again.simulated == 0 and again.already_done == 12
+
+
+def test_partial_run_then_more_per_config(serial_run, small_raw, tmp_path):
+    out, _ = serial_run
+    config = cp.parse_config({**small_raw, "per_config": 3})
+    first = cp.run_campaign(config, tmp_path, batch_size=2, progress=False,
+                            stop_after_batches=2)
+    assert first.simulated == 4 and first.report == {}      # not complete: no report yet
+    cp.run_campaign(config, tmp_path, batch_size=2, progress=False, report=False)
+    # growing per_config extends the same campaign; results equal the 6-per-config run
+    grown = cp.run_campaign(config, tmp_path, per_config=6, progress=False, report=False)
+    assert grown.already_done == 6 and grown.simulated == 6
+    pd.testing.assert_frame_equal(_frame(tmp_path), _frame(out), check_exact=True)
+
+
+def test_refuses_a_different_campaign_in_the_same_folder(serial_run, small_raw):
+    out, _ = serial_run
+    with pytest.raises(ValueError, match=r"different configuration \(seed differ\)"):
+        cp.run_campaign(cp.parse_config({**small_raw, "seed": 12}), out, progress=False)
+
+
+def test_lock_refuses_a_second_writer(tmp_path):
+    store = cp.ResultsStore(tmp_path)
+    with store.lock():
+        with pytest.raises(ValueError, match="another campaign is writing"):
+            with cp.ResultsStore(tmp_path).lock():
+                pass
+
+
+def test_progress_bar_shows_rate_and_eta(small_raw, tmp_path, capsys):
+    config = cp.parse_config({**small_raw, "gas_models": ["M2002-050"], "per_config": 2})
+    cp.run_campaign(config, tmp_path, batch_size=1, progress=True, report=False)
+    err = capsys.readouterr().err
+    assert "2/2" in err and "<00:00" in err                      # elapsed<remaining (ETA)
+    assert "meteoroid/s" in err or "s/meteoroid" in err          # the rate
+
+
+# -- report and CLI ------------------------------------------------------------------------
+def test_report_regenerates_and_compares_with_a_reference(serial_run, small_raw, tmp_path,
+                                                          capsys):
+    import argparse
+
+    from meteorot_ros.cli import campaign as cli_campaign
+    from meteorot_ros.cli import report as cli_report
+    out, _ = serial_run
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers()
+    cli_campaign.register(sub)
+    cli_report.register(sub)
+    # a second campaign (another seed) through the CLI, compared with the first's fit
+    config_file = tmp_path / "other.yaml"
+    config_file.write_text(yaml.safe_dump({**small_raw, "name": "other", "seed": 99,
+                                           "reference": str(out)}))
+    target = tmp_path / "other"
+    args = parser.parse_args(["campaign", str(config_file), "--per-config", "3", "--out",
+                              str(target), "--no-progress"])
+    assert args.func(args) == 0
+    before = (target / "summary.json").read_text()
+    os.remove(target / "table.csv")
+    args = parser.parse_args(["report", str(target)])
+    assert args.func(args) == 0
+    printed = capsys.readouterr().out
+    assert (target / "table.csv").is_file()
+    assert (target / "summary.json").read_text() == before        # regenerated identically
+    summary = json.loads(before)
+    assert summary["reference"]["source"] == str(out)
+    assert len(summary["reference"]["deviations"]) == 2
+    assert "Deviation of median f from the fit of " + str(out) in printed
+    assert "| M2002-050 | diffuse | 1 cm |" in printed
+    # a folder that is not a campaign: one clear error
+    with pytest.raises(ValueError, match="not a campaign folder"):
+        cli_report.run(parser.parse_args(["report", str(tmp_path)]))
+
+
+def test_format_value_error_hand_computed():
+    from meteorot_ros.core.report import format_value_error
+    assert format_value_error(12.345, 0.123) == "12.35 ± 0.12"
+    assert format_value_error(1234.5, 56.0) == "1234 ± 56" or \
+        format_value_error(1234.5, 56.0) == "1235 ± 56"
+    assert format_value_error(0.0123456, 0.00012) == "0.01235 ± 0.00012"
+    assert format_value_error(1.5e-7, 2e-8) == "(1.50 ± 0.20)e-07"
+    assert format_value_error(float("nan"), 1.0) == "-"
+    assert format_value_error(3.14159, float("nan")) == "3.14"
