@@ -205,26 +205,33 @@ def _normalise_quaternion(y):
 
 
 @njit(cache=True)
-def integrate_segment(y, t, h, t_stop, steps, max_steps, outer_radius, lifted_off,
-                      atol, rtol, A, B, C, E3, E5,
+def integrate_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, outer_radius,
+                      lifted_off, atol, rtol, A, B, C, E3, E5,
                       table, column, size, mass, inertia, mu, nucleus_radius,
                       production_flux, u_max, speed, log_density):
     """Advance y (in place) from t towards t_stop with adaptive DOP853 steps.
 
+    `f0` holds dy/dt at y between calls (computed here when `fresh`), so that
+    cutting a flight into segments does not change it. With `soft_stop` the
+    segment ends after the first accepted step at or beyond t_stop and the
+    step sequence is exactly that of one uninterrupted call (trajectory
+    samples then never perturb the result); otherwise the last step lands on
+    t_stop exactly.
+
     Returns (status, t, h, steps, lifted_off). Stops early when z reaches
     `outer_radius` (the crossing is located by secant iteration on the last
-    step, so the final state lies on the boundary to ~1e-9 relative), when z
+    step, so the final state lies on the boundary to ~1e-11 relative), when z
     drops below Rc after lift-off, at `max_steps`, or on failure.
     """
     n = y.shape[0]
     K = np.empty((N_STAGES + 1, n))
-    f0 = np.empty(n)
     y_new = np.empty(n)
     y_try = np.empty(n)
     scratch = np.empty(n)
     wrench = np.empty(6)
-    rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
-        production_flux, u_max, speed, log_density, wrench, f0)
+    if fresh:
+        rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
+            production_flux, u_max, speed, log_density, wrench, f0)
     h_min_factor = 1e-14
     while True:
         if t >= t_stop:
@@ -233,11 +240,12 @@ def integrate_segment(y, t, h, t_stop, steps, max_steps, outer_radius, lifted_of
             return STEP_LIMIT, t, h, steps, lifted_off
         last = False
         h_step = h
-        if t + h_step >= t_stop:
-            h_step = t_stop - t
-            last = True
         if h_step <= h_min_factor * max(1.0, abs(t)):
             return FAILED, t, h, steps, lifted_off
+        # the last step of a segment lands exactly on t_stop (never an ulp short)
+        if not soft_stop and t + h_step * (1.0 + 1e-9) >= t_stop:
+            h_step = t_stop - t
+            last = True
         _rk_step(y, f0, h_step, K, y_new, scratch, wrench, A, B, C,
                  table, column, size, mass, inertia, mu, nucleus_radius,
                  production_flux, u_max, speed, log_density)
@@ -276,8 +284,9 @@ def integrate_segment(y, t, h, t_stop, steps, max_steps, outer_radius, lifted_of
             return REACHED_OUTER, t + h_cross, h, steps + 1, lifted_off
         for j in range(n):
             y[j] = y_new[j]
-            f0[j] = K[N_STAGES, j]
         _normalise_quaternion(y)
+        rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
+            production_flux, u_max, speed, log_density, wrench, f0)
         steps += 1
         t = t_stop if last else t + h_step
         if not math.isfinite(z_new):

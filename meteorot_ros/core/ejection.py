@@ -147,13 +147,21 @@ def eject(body: Body, comet: Comet, gas_model: GasModel, interaction: str, relea
     else:
         h, lifted = settings.initial_step, False
         interval = sample_interval if on_sample is not None and sample_interval else math.inf
-        outcome = None
+        derivative = np.empty(dynamics.STATE_SIZE)
+        next_sample, outcome = interval, None
         while outcome is None:
-            t_stop = min(t + interval, settings.max_time)
+            # samples are taken at the first step at or after each sample time
+            # (soft stop), so sampling never changes the trajectory; the time
+            # limit is a hard stop
+            soft = next_sample < settings.max_time
+            t_stop = next_sample if soft else settings.max_time
             status, t, h, steps, lifted = dynamics.integrate_segment(
-                y, t, h, t_stop, steps, settings.max_steps, outer, lifted, atol, rtol,
+                y, derivative, steps == 0, t, h, t_stop, soft, steps, settings.max_steps,
+                outer, lifted, atol, rtol,
                 dynamics.RK_A, dynamics.RK_B, dynamics.RK_C, dynamics.RK_E3, dynamics.RK_E5,
                 *params.args())
+            while next_sample <= t:
+                next_sample += interval
             if status == dynamics.REACHED_OUTER:
                 outcome = Outcome.EJECTED
             elif status == dynamics.FELL_BACK:
