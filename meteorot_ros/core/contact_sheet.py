@@ -79,7 +79,7 @@ def render_contact_sheet(sets: dict, out_file, *, title: str = "", dpi: int = 11
     out_file = Path(out_file)
     rows = len(sets)
     columns = max(len(v) for v in sets.values())
-    fig, axes = plt.subplots(rows, columns, figsize=(1.45 * columns, 1.6 * rows + 0.3),
+    fig, axes = plt.subplots(rows, columns, figsize=(1.75 * columns, 1.85 * rows + 0.3),
                              squeeze=False)
     fig.patch.set_facecolor("white")
     bodies = {name: [shape if hasattr(shape, "content_hash")  # a Body already

@@ -314,18 +314,17 @@ def describe_shape(path, *, shape_set: str, directions: int = ASYMMETRY_DIRECTIO
         "planar_fraction": _round(stats.planar_fraction, 4),
         "asymmetry": {k: _round(v, 4) for k, v in asym.items()},
         "sha256": file_sha256(path),
-        "content_hash": body.content_hash,
     }
 
 
 # declared character of each set: [min, max] of each statistic, checked by
 # the tests and by `meteorot shapes check` against every shipped shape
 SET_RANGES = {
-    "fragments": {"convexity": [0.95, 1.0], "crease_index": [4.0, 10.0],
+    "fragments": {"convexity": [0.96, 1.0], "crease_index": [4.0, 10.0],
                   "planar_fraction": [0.35, 1.0]},
     "gravel": {"convexity": [0.97, 1.0], "crease_index": [0.0, 1.0],
                "planar_fraction": [0.0, 1.0]},
-    "clay": {"convexity": [0.80, 0.95], "crease_index": [0.5, 10.0],
+    "clay": {"convexity": [0.80, 0.945], "crease_index": [0.5, 10.0],
              "planar_fraction": [0.0, 0.3]},
 }
 COMMON_RANGES = {"facets": [3500, 35000], "b_over_a": [0.45, 0.95],
@@ -375,8 +374,7 @@ class ShapeRecord:
     crease_index: float
     planar_fraction: float
     asymmetry: dict
-    sha256: str
-    content_hash: str
+    sha256: str               # of the file: the shape's content hash
 
 
 @dataclass(frozen=True)
@@ -407,7 +405,7 @@ def read_manifest(directory=None) -> Manifest:
             c_over_a=float(r["c_over_a"]), convexity=float(r["convexity"]),
             crease_index=float(r["crease_index"]), planar_fraction=float(r["planar_fraction"]),
             asymmetry={k: float(v) for k, v in r["asymmetry"].items()},
-            sha256=r["sha256"], content_hash=r["content_hash"]) for r in data["shapes"])
+            sha256=r["sha256"]) for r in data["shapes"])
         return Manifest(directory=root, seed=int(data["seed"]),
                         directions=int(data["asymmetry"]["directions"]),
                         sets=dict(data["sets"]), shapes=records)
@@ -457,7 +455,7 @@ def manifest_mismatches(manifest: Manifest, *, recompute: bool = False,
                                    directions=directions or manifest.directions,
                                    root=manifest.directory)
             for key in ("facets", "volume_cm3", "b_over_a", "c_over_a", "convexity",
-                        "crease_index", "planar_fraction", "content_hash"):
+                        "crease_index", "planar_fraction"):
                 if fresh[key] != getattr(record, key):
                     problems.append(f"{record.file}: {key} {fresh[key]} != manifest "
                                     f"{getattr(record, key)}")
