@@ -98,9 +98,9 @@ class GasModel:
     def state(self, z, r_au: float, comet: Comet):
         """(rho_gas [kg m^-3], v_gas [m s^-1]) at distance z [m] from the centre."""
         x = np.asarray(z, dtype=float) / comet.radius
-        v = self.speed(np.maximum(x, 1.0))
+        v = np.asarray(self.speed(np.maximum(x, 1.0)), dtype=float).reshape(x.shape)
         rho = self.production_flux(r_au) / (x ** 2 * v)
-        if np.ndim(rho) == 0:
+        if x.ndim == 0:
             return float(rho), float(v)
         return rho, v
 
