@@ -1,0 +1,40 @@
+# meteorot_ros -- set-up, main job, tests.
+#
+#   make run    creates the venv on first use, then runs the main job
+#   make test   creates the venv on first use, then runs the test suite
+#
+# The venv is an ament prefix (ros-jazzy-* wheels): AMENT_PREFIX_PATH points
+# at it so that ament_index finds the installed package and its share/.
+
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+
+export AMENT_PREFIX_PATH := $(abspath $(VENV))
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+
+.PHONY: venv run test test-all bench shapes clean
+
+$(STAMP): setup.py package.xml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet ".[test]"
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+run: $(STAMP)
+	$(PY) -m meteorot_ros.cli run
+
+test: $(STAMP)
+	$(PY) -m pytest -m "not slow" -q
+
+test-all: $(STAMP)
+	$(PY) -m pytest -q
+
+bench: $(STAMP)
+	$(PY) -m meteorot_ros.cli bench --out bench.json
+
+clean:
+	rm -rf build install log out .pytest_cache
