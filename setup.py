@@ -12,6 +12,7 @@ Dependencies are declared here once; each one is there for a reason:
   matplotlib        histograms, contact sheet, bag 3-D view (Agg, no screen)
   pandas, pyarrow   the campaign's columnar (Parquet) results file
   dask[distributed] scale-out of campaigns onto an existing engine (--scheduler)
+  tqdm              the campaign's progress bar (rate and ETA)
   ros-jazzy-*       real ROS 2 Jazzy rclpy, Fast DDS and common_interfaces
 Test-only (extra "test"): pytest, rosbags and mcap-ros2-support (independent
 bag readers), colcon-core/colcon-ros (the colcon build check).
@@ -61,6 +62,7 @@ setup(
         "pandas>=2.0",
         "pyarrow>=14",
         "dask[distributed]>=2024.1",
+        "tqdm>=4.60",
         "ros-jazzy-rclpy",
         "ros-jazzy-common-interfaces",
         "ros-jazzy-rmw-fastrtps-cpp",
