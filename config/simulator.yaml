@@ -31,7 +31,7 @@
     trajectory_depth: 1000        # KEEP_LAST depth of the trajectory streams
     publish_clock: true
     # execution
-    workers: 1                    # integrator processes
+    workers: 2                    # integrator processes (spawned, never forked)
     wait_for_subscribers: 1       # final-state subscribers to wait for (0: none)
     subscriber_timeout: 60.0      # [s]
     ack_timeout: 60.0             # [s] for every subscriber to acknowledge at the end

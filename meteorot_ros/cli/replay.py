@@ -66,9 +66,10 @@ def replay_command(args) -> int:
                   file=sys.stderr)
         started = time.monotonic()
         counts = player.play(stop)
+        played = time.monotonic() - started
         player.wait_for_acks(10.0)
         print(f"meteorot replay: published {sum(counts.values())} messages in "
-              f"{time.monotonic() - started:.1f} s: "
+              f"{played:.2f} s: "
               + ", ".join(f"{t} {n}" for t, n in sorted(counts.items())))
         return 0 if not stop.is_set() else 130
     finally:

@@ -3,8 +3,11 @@ while other subcommand modules of the working tree are still missing."""
 
 import importlib
 import sys
+from pathlib import Path
 
-from meteorot_ros import cli
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+
+from meteorot_ros import cli  # noqa: E402
 
 try:
     cli.build_parser()

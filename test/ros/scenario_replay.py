@@ -1,0 +1,50 @@
+"""Replay a bag into a fresh statistics node (inside the test's namespace).
+
+    python scenario_replay.py BAG OUT_BAG RATE
+
+Starts a statistics node recording OUT_BAG (as a separate process), then
+`meteorot replay BAG --rate RATE --wait-for-subscribers 1`; the recorder ends
+by itself when the replayed population_complete marker and every message it
+announces have arrived. Prints a JSON report with the replay's wall time.
+"""
+
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parents[1]))
+
+
+def main():
+    bag, out, rate = sys.argv[1], Path(sys.argv[2]), sys.argv[3]
+    env = dict(os.environ)
+    stats = subprocess.Popen(
+        [sys.executable, "-m", "meteorot_ros.ros.statistics_node", "--ros-args",
+         "-p", f"bag_path:={out}", "-p", "n_bootstrap:=200", "-p", "drain_timeout:=20.0"],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    replay = subprocess.run([sys.executable, str(HERE / "cli_main.py"), "replay", bag,
+                             "--rate", rate, "--wait-for-subscribers", "1"],
+                            env=env, capture_output=True, text=True, timeout=100)
+    try:
+        stats_out, _ = stats.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        stats.kill()
+        stats_out, _ = stats.communicate()
+    match = re.search(r"published (\d+) messages in ([0-9.]+) s", replay.stdout)
+    print(json.dumps({"replay_status": replay.returncode, "statistics_status": stats.returncode,
+                      "play_seconds": float(match.group(2)) if match else None,
+                      "published": int(match.group(1)) if match else None,
+                      "replay_stdout": replay.stdout[-2000:],
+                      "replay_stderr": replay.stderr[-2000:],
+                      "statistics_log": stats_out[-2000:]}))
+    if replay.returncode != 0 or stats.returncode != 0:
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,123 @@
+"""Recorder killed mid-run, bad parameters, replay with timing and /clock."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import pytest
+
+from conftest import HERE, TEST_SETTINGS, run_isolated
+from meteorot_ros.cli.run import merged_parameters, write_param_file, _parse_sets
+from meteorot_ros.core.bag import bag_info, read_bag, repair_bag
+from meteorot_ros.ros import conversions as conv
+
+
+def _params_file(path, rock, **simulator):
+    sets = [f"{k}={v}" for k, v in TEST_SETTINGS.items()]
+    overrides = _parse_sets(sets)
+    overrides["simulator"].update(shape=str(rock), seed=11, **simulator)
+    overrides.setdefault("statistics", {}).update(summary_period=0.5)
+    return write_param_file(merged_parameters([], overrides), path)
+
+
+def _decode_all(bag):
+    from rclpy.serialization import deserialize_message
+    n = 0
+    for record in read_bag(bag):
+        msg = deserialize_message(record.data, conv.message_class(record.msgtype))
+        assert msg is not None
+        n += 1
+    return n
+
+
+@pytest.mark.parametrize("signame", ["INT", "TERM", "KILL"])
+def test_recorder_signalled_mid_run(signame, tmp_path, ros_env, rock_mesh):
+    params = _params_file(tmp_path / "params.yaml", rock_mesh, count=40)
+    result = run_isolated([sys.executable, HERE / "scenario_signal.py", tmp_path, signame,
+                           params], ros_env, timeout=150)
+    report = json.loads(result.stdout.strip().splitlines()[-1])
+    assert report["final_states_seen_before_signal"] >= 2, report
+    bag = tmp_path / "bag"
+    states = [m for m in read_bag(bag, topics=[conv.TOPIC_FINAL_STATE])]
+    assert 2 <= len(states) < 40, "the signal came mid-run"
+    if signame in ("INT", "TERM"):
+        # a clean close: footer, summary, metadata.yaml; any reader opens it
+        assert report["statistics_status"] == 0, report
+        info = bag_info(bag)
+        assert info.complete and (bag / "metadata.yaml").is_file()
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+        with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+            n = sum(1 for c, _, raw in reader.messages()
+                    if reader.deserialize(raw, c.msgtype) is not None)
+        assert n == info.message_count == _decode_all(bag)
+    else:
+        # killed hard: no footer, but every complete chunk is still readable
+        assert report["statistics_status"] == -9, report
+        info = bag_info(bag)
+        assert not info.complete
+        n = _decode_all(bag)
+        assert n == info.message_count > 0
+        repaired = repair_bag(bag)
+        assert bag_info(bag).complete, repaired
+        assert _decode_all(bag) == n
+
+
+def _start(module, env, *args):
+    return [sys.executable, "-m", module, "--ros-args", *args]
+
+
+@pytest.mark.parametrize("node, args, named", [
+    ("simulator", ["-p", "size:=-0.01"], "size"),
+    ("simulator", ["-p", "gas_model:=M2099-999"], "gas_model"),
+    ("simulator", ["-p", "interaction:=sticky"], "interaction"),
+    ("simulator", ["-p", "count:=-3"], "count"),
+    ("simulator", ["-p", "sample_interval:=fast"], "sample_interval"),
+    ("simulator", ["-p", "shape_sets:=[granite]"], "granite"),
+    ("statistics", ["-p", "topics:=[/meteorot/final_state,/nope]"], "topics"),
+    ("statistics", ["-p", "shards:=0"], "shards"),
+])
+def test_bad_parameters_are_refused_at_start_up(node, args, named, ros_env):
+    started = time.monotonic()
+    result = run_isolated(_start(f"meteorot_ros.ros.{node}_node", ros_env, *args), ros_env,
+                          timeout=60, check=False)
+    assert result.returncode == 2, (result.returncode, result.stdout, result.stderr)
+    assert named in result.stderr and "error" in result.stderr, result.stderr
+    assert "Traceback" not in result.stderr
+    assert time.monotonic() - started < 30
+
+
+RATE = 0.5
+
+
+def test_replay_republishes_with_timing_and_clock(pipeline_run, tmp_path, ros_env):
+    """`meteorot replay BAG --rate 0.5` into a fresh statistics node: it
+    records the same messages and derives the same statistics, paced at half
+    the recorded speed, with the bag's /clock."""
+    reference, _ = pipeline_run
+    result = run_isolated([sys.executable, HERE / "scenario_replay.py", reference / "bag",
+                           tmp_path / "replayed", str(RATE)], ros_env, timeout=120)
+    report = json.loads(result.stdout.strip().splitlines()[-1])
+    original = bag_info(reference / "bag")
+    replayed = bag_info(tmp_path / "replayed")
+    for topic in conv.SIMULATOR_TOPICS:
+        assert replayed.topics[topic].message_count == original.topics[topic].message_count
+    expected = original.duration_ns * 1e-9 / RATE
+    assert report["play_seconds"] == pytest.approx(expected, rel=0.25, abs=0.6)
+    # the replayed messages arrived with the original spacing, stretched by 1/rate
+    assert replayed.duration_ns * 1e-9 == pytest.approx(expected, rel=0.25, abs=0.6)
+    from meteorot_ros.cli.stats import bag_statistics
+    from test_pipeline import same
+    assert same(bag_statistics(tmp_path / "replayed")[0], bag_statistics(reference / "bag")[0])
+    # the recorded /clock went out again: the replayed bag's clock is the sim time
+    def clock(bag):
+        from rclpy.serialization import deserialize_message
+        return [conv.stamp_to_ns(deserialize_message(r.data, conv.Clock).clock)
+                for r in read_bag(bag, topics=[conv.TOPIC_CLOCK])]
+    assert clock(tmp_path / "replayed") == clock(reference / "bag")
+    # replayed CDR is byte-identical
+    def payloads(bag):
+        return sorted(r.data for r in read_bag(bag, topics=[conv.TOPIC_ODOMETRY]))
+    assert payloads(tmp_path / "replayed") == payloads(reference / "bag")

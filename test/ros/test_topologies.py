@@ -1,0 +1,47 @@
+"""Composed (one process) and sharded (two simulators, one statistics node)
+runs give exactly the result of the reference separate-process run."""
+
+from __future__ import annotations
+
+import json
+
+from conftest import TEST_COUNT, load_summary, meteorot_run
+from test_pipeline import same
+from meteorot_ros.core.bag import bag_info
+from meteorot_ros.ros.statistics_node import final_states_from_bag
+
+
+def _states(out):
+    states, markers = final_states_from_bag(out / "bag")
+    return {s.meteoroid_id: {k: v for k, v in s.as_row().items() if k != "wall_time"}
+            for s in states}, markers
+
+
+def test_composed_equals_separate_processes(pipeline_run, tmp_path, ros_env, rock_mesh):
+    reference, _ = pipeline_run
+    out = tmp_path / "composed"
+    result = meteorot_run(out, ros_env, rock_mesh, "--composed")
+    assert "composed" in result.stdout
+    assert bag_info(out / "bag").complete
+    assert same(_states(out)[0], _states(reference)[0])
+    assert same(load_summary(out)["summaries"], load_summary(reference)["summaries"])
+    summary = load_summary(out)
+    assert summary["counts"] == summary["expected"]
+
+
+def test_two_shards_equal_one_simulator(pipeline_run, tmp_path, ros_env, rock_mesh):
+    """Simulators on index ranges [0, n) and [n, 2n) of the same seed, in two
+    processes (namespaces /shard_0, /shard_1), feed one statistics node: the
+    merged result equals the single simulator of 2n meteoroids."""
+    reference, _ = pipeline_run
+    out = tmp_path / "shards"
+    meteorot_run(out, ros_env, rock_mesh, "--shards", "2")
+    states, markers = _states(out)
+    assert sorted(markers) == ["/shard_0/simulator", "/shard_1/simulator"]
+    assert sorted((m.first_index, m.count) for m in markers.values()) == \
+        [(0, TEST_COUNT // 2), (TEST_COUNT // 2, TEST_COUNT - TEST_COUNT // 2)]
+    assert same(states, _states(reference)[0])
+    assert same(load_summary(out)["summaries"], load_summary(reference)["summaries"])
+    summary = load_summary(out)
+    assert summary["counts"] == summary["expected"]
+    assert json.loads(json.dumps(summary["counts"]))["/meteorot/final_state"] == TEST_COUNT + 2
