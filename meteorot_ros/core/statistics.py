@@ -235,6 +235,15 @@ def _records(states):
     return states
 
 
+def _median(x):
+    """Median along the last axis ignoring NaNs (np.median's fast path when none)."""
+    return np.nanmedian(x, axis=-1) if np.isnan(x).any() else np.median(x, axis=-1)
+
+
+def _quantiles(x, q):
+    return np.nanquantile(x, q, axis=-1) if np.isnan(x).any() else np.quantile(x, q, axis=-1)
+
+
 def _summarize_columns(key: ConfigurationKey, data: dict, n_bootstrap: int,
                        seed: int) -> ConfigurationSummary:
     outcome = np.asarray(data["outcome"], dtype=object).astype(str)
@@ -260,15 +269,15 @@ def _summarize_columns(key: ConfigurationKey, data: dict, n_bootstrap: int,
         """All statistics of one (re)sample; arrays of shape (b, n) -> (b,)."""
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            q = np.nanquantile(fv, QUANTILES, axis=-1)
-            vmed = np.nanmedian(vv, axis=-1)
+            q = _quantiles(fv, QUANTILES)
+            vmed = _median(vv)
             out = {
                 "f_low": q[0], "f_median": q[1], "f_high": q[2], "v_median": vmed,
                 "xi": asymmetry_parameter(key.size, q[1], vmed),
-                "tumbling_median": np.nanmedian(tv, axis=-1),
-                "l_flow_median": np.nanmedian(lv, axis=-1),
-                "energy_ratio_median": np.nanmedian(ev, axis=-1),
-                "stress_median": np.nanmedian(sv, axis=-1),
+                "tumbling_median": _median(tv),
+                "l_flow_median": _median(lv),
+                "energy_ratio_median": _median(ev),
+                "stress_median": _median(sv),
             }
             nrot = np.sum(rot, axis=-1)
             out["lam_fraction"] = np.where(nrot > 0, np.sum(lam, axis=-1)
@@ -373,6 +382,21 @@ class PopulationStatistics:
         return key
 
     def extend(self, states) -> None:
+        if hasattr(states, "groupby") and hasattr(states, "columns"):   # a DataFrame
+            missing = [c for c in COLUMNS if c not in states.columns]
+            if missing:
+                raise ValueError(f"results table lacks the columns {', '.join(missing)}")
+            keys = list(zip(states["gas_model"].astype(str), states["interaction"].astype(str),
+                            states["size"].astype(float)))
+            order = {}
+            for row, key in enumerate(keys):
+                order.setdefault(ConfigurationKey(*key), []).append(row)
+            for key, rows in order.items():
+                store = self._columns.setdefault(key, _Columns())
+                part = states.iloc[rows]
+                for name in COLUMNS:
+                    store.data[name].extend(part[name].tolist())
+            return
         for record in _records(states):
             self.add(record)
 
