@@ -411,11 +411,15 @@ def _fragment_mesh(rng, index):
     vertices, faces = _bisect_to(vertices, faces, target)
     chips = 0 if index % 3 else int(rng.integers(1, 3))  # 4 of 12 are chips
     made = 0
-    while made < chips:
+    for _ in range(500):
+        if made == chips:
+            break
         carved = _chip(rng, vertices, faces)
         if carved is not None:
             vertices = carved
             made += 1
+    if made < chips:
+        return None  # no admissible scar: the caller tries its next attempt
     return vertices, faces
 
 
@@ -454,11 +458,18 @@ def generate_shape(shape_set: str, index: int, seed: int = DEFAULT_SEED) -> Gene
     """Shape `index` (0-11) of `shape_set`, from its own seed sequence."""
     if shape_set not in _SET_INDEX:
         raise ValueError(f"unknown shape set {shape_set!r} (expected one of {SET_NAMES})")
+    if not 0 <= index < SHAPES_PER_SET:
+        raise ValueError(f"shape index must be in 0..{SHAPES_PER_SET - 1}, got {index}")
+    if not (isinstance(seed, (int, np.integer)) and seed >= 0):
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     b, c, volume = _targets(np.random.default_rng([seed, _SET_INDEX[shape_set], 1000]))
     for attempt in range(_MAX_ATTEMPTS):
         rng = np.random.default_rng([seed, _SET_INDEX[shape_set], index, attempt])
         if shape_set == "fragments":
-            vertices, faces = _fragment_mesh(rng, index)
+            fragment = _fragment_mesh(rng, index)
+            if fragment is None:
+                continue
+            vertices, faces = fragment
         else:
             frequency = 16 if shape_set == "gravel" else 20
             directions, faces = _sphere(frequency)

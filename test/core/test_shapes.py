@@ -135,6 +135,15 @@ def test_whole_library_regenerates_byte_for_byte(tmp_path, manifest):
         assert (tmp_path / record.file).read_bytes() == manifest.path(record).read_bytes()
 
 
+def test_generator_refuses_bad_arguments():
+    with pytest.raises(ValueError, match="unknown shape set"):
+        gen.generate_shape("basalt", 0)
+    with pytest.raises(ValueError, match="shape index"):
+        gen.generate_shape("gravel", 12)
+    with pytest.raises(ValueError, match="seed"):
+        gen.generate_shape("gravel", 0, -1)
+
+
 def test_geodesic_sphere_is_a_closed_outward_sphere():
     vertices, faces = gen.geodesic_sphere(5)
     assert len(faces) == 20 * 25 and len(vertices) == 10 * 25 + 2
