@@ -20,9 +20,36 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parents[1]))
 
 
+def summary_listener(done, received):
+    """This process listens to /meteorot/summary of the (other) statistics process."""
+    import rclpy
+    from rclpy.serialization import deserialize_message
+    from meteorot_ros.ros import conversions as conv
+    from meteorot_ros.ros import qos
+    rclpy.init()
+    node = rclpy.create_node("summary_listener")
+
+    def on_summary(data):
+        msg = deserialize_message(data, conv.DiagnosticArray)
+        summaries, complete = conv.summary_from_msg(msg)
+        received.append({"complete": complete, "summaries": summaries})
+        if complete:
+            done.set()
+    node.create_subscription(conv.DiagnosticArray, conv.TOPIC_SUMMARY, on_summary,
+                             qos.recorder_qos(conv.TOPIC_SUMMARY), raw=True)
+    while not done.is_set() and rclpy.ok():
+        rclpy.spin_once(node, timeout_sec=0.1)
+    node.destroy_node()
+    rclpy.shutdown()
+
+
 def main():
+    import threading
     bag, out, rate = sys.argv[1], Path(sys.argv[2]), sys.argv[3]
     env = dict(os.environ)
+    done, received = threading.Event(), []
+    listener = threading.Thread(target=summary_listener, args=(done, received), daemon=True)
+    listener.start()
     stats = subprocess.Popen(
         [sys.executable, "-m", "meteorot_ros.ros.statistics_node", "--ros-args",
          "-p", f"bag_path:={out}", "-p", "n_bootstrap:=200", "-p", "drain_timeout:=20.0"],
@@ -35,13 +62,15 @@ def main():
     except subprocess.TimeoutExpired:
         stats.kill()
         stats_out, _ = stats.communicate()
+    done.wait(10)
     match = re.search(r"published (\d+) messages in ([0-9.]+) s", replay.stdout)
     print(json.dumps({"replay_status": replay.returncode, "statistics_status": stats.returncode,
                       "play_seconds": float(match.group(2)) if match else None,
                       "published": int(match.group(1)) if match else None,
                       "replay_stdout": replay.stdout[-2000:],
                       "replay_stderr": replay.stderr[-2000:],
-                      "statistics_log": stats_out[-2000:]}))
+                      "statistics_log": stats_out[-2000:],
+                      "summaries_received": received}))
     if replay.returncode != 0 or stats.returncode != 0:
         sys.exit(1)
 

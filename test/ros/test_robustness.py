@@ -111,6 +111,11 @@ def test_replay_republishes_with_timing_and_clock(pipeline_run, tmp_path, ros_en
     from meteorot_ros.cli.stats import bag_statistics
     from test_pipeline import same
     assert same(bag_statistics(tmp_path / "replayed")[0], bag_statistics(reference / "bag")[0])
+    # the summary stream crossed from the statistics process to another one
+    received = report["summaries_received"]
+    assert received and received[-1]["complete"]
+    assert same(json.loads(json.dumps(bag_statistics(reference / "bag")[0])),
+                received[-1]["summaries"])
     # the recorded /clock went out again: the replayed bag's clock is the sim time
     def clock(bag):
         from rclpy.serialization import deserialize_message
