@@ -244,6 +244,23 @@ def _quantiles(x, q):
     return np.nanquantile(x, q, axis=-1) if np.isnan(x).any() else np.quantile(x, q, axis=-1)
 
 
+def _sorted_group_median(values, mask):
+    """Median of values[mask] along the last axis, for values sorted along it.
+
+    The members' ranks come from a running count of the mask; NaN where a row
+    has no member. Equals np.median of the selected values, row by row.
+    """
+    one = np.ndim(values) == 1
+    values, mask = np.atleast_2d(values), np.atleast_2d(mask)
+    count = np.cumsum(mask, axis=-1)
+    k = count[:, -1]
+    rows = np.arange(values.shape[0])
+    lo = np.argmax(count > ((k - 1) // 2)[:, None], axis=-1)
+    hi = np.argmax(count > (k // 2)[:, None], axis=-1)
+    med = np.where(k > 0, 0.5 * (values[rows, lo] + values[rows, hi]), np.nan)
+    return med[0] if one else med
+
+
 def _summarize_columns(key: ConfigurationKey, data: dict, n_bootstrap: int,
                        seed: int) -> ConfigurationSummary:
     outcome = np.asarray(data["outcome"], dtype=object).astype(str)
@@ -283,8 +300,9 @@ def _summarize_columns(key: ConfigurationKey, data: dict, n_bootstrap: int,
             out["lam_fraction"] = np.where(nrot > 0, np.sum(lam, axis=-1)
                                            / np.where(nrot > 0, nrot, 1), np.nan)
             per_set = []
-            for s in set_names:
-                per_set.append(np.nanmedian(np.where(setv == s, fv, np.nan), axis=-1))
+            finite = np.isfinite(fv)
+            for s in set_names:          # rows of fv are sorted (see below)
+                per_set.append(_sorted_group_median(fv, (setv == s) & finite))
             if per_set:
                 m = np.stack(per_set)
                 ok = np.all(np.isfinite(m) & (m > 0), axis=0) & (len(per_set) >= 2)
@@ -305,13 +323,17 @@ def _summarize_columns(key: ConfigurationKey, data: dict, n_bootstrap: int,
         est = {k: math.nan for k in names}
         err = {k: math.nan for k in names}
     else:
-        arrays = (f, v, tumble, lflow, eratio, stress, sets, rotating, long_axis)
+        # order the meteoroids by f: every row of a sorted index resample is then
+        # sorted in f, which gives the per-set medians in one pass (_sorted_group_median)
+        order = np.argsort(f, kind="stable")
+        arrays = tuple(a[order] for a in (f, v, tumble, lflow, eratio, stress, sets,
+                                          rotating, long_axis))
         est = {k: float(np.asarray(val)) for k, val in point(*arrays).items()}
         boot = {k: [] for k in names}
         rng = np.random.default_rng(seed)
         if n_bootstrap > 1:
             for b in _chunks(n_bootstrap, n):
-                idx = rng.integers(0, n, size=(b, n))
+                idx = np.sort(rng.integers(0, n, size=(b, n)), axis=1)
                 for k, val in point(*(a[idx] for a in arrays)).items():
                     boot[k].append(np.asarray(val, dtype=float))
         err = {}

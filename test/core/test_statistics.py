@@ -247,3 +247,16 @@ def test_plots_render(tmp_path):
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert plots.size_label(0.001) == "1 mm"
     assert plots.size_label(0.1) == "10 cm"
+
+
+def test_sorted_group_median_equals_numpy():
+    rng = np.random.default_rng(8)
+    values = np.sort(rng.normal(size=(50, 31)), axis=1)
+    mask = rng.random((50, 31)) < 0.3
+    mask[0] = False                      # a row without members
+    got = st._sorted_group_median(values, mask)
+    assert math.isnan(got[0])
+    for row in range(1, 50):
+        assert got[row] == np.median(values[row][mask[row]])
+    assert st._sorted_group_median(np.array([1.0, 2.0, 3.0, 4.0]),
+                                   np.array([True, False, True, True])) == 3.0
