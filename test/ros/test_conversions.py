@@ -187,3 +187,39 @@ def test_ros_processes_see_only_loopback(ros_env):
                            "import socket; print(sorted(n for _, n in socket.if_nameindex()))"],
                           ros_env, timeout=30)
     assert result.stdout.strip() == "['lo']"
+
+
+def test_parameter_files_declare_only_known_parameters():
+    """config/*.yaml are ROS 2 parameter files whose every key is a declared
+    parameter of its node (a typo would otherwise be ignored silently)."""
+    import yaml
+    from conftest import ROOT
+    from meteorot_ros.ros import simulator_node, statistics_node
+    declared = {"simulator": simulator_node.PARAMETERS, "statistics": statistics_node.PARAMETERS}
+    for node, table in declared.items():
+        data = yaml.safe_load((ROOT / "config" / f"{node}.yaml").read_text())
+        (key, section), = data.items()
+        assert key.split("/")[-1] == node
+        params = section["ros__parameters"]
+        assert set(params) == set(table), set(params) ^ set(table)
+        for name, value in params.items():
+            default = table[name][0]
+            assert type(value) is type(default) or (
+                isinstance(default, list) and isinstance(value, list)), name
+
+
+def test_console_scripts_and_launch_file():
+    import ast
+    import importlib
+    from conftest import ROOT
+    setup = (ROOT / "setup.py").read_text()
+    for script, target in (("simulator", "meteorot_ros.ros.simulator_node:main"),
+                           ("statistics", "meteorot_ros.ros.statistics_node:main")):
+        assert f"{script} = {target}" in setup
+        module, func = target.split(":")
+        assert callable(getattr(importlib.import_module(module), func))
+    tree = ast.parse((ROOT / "launch" / "meteorot.launch.py").read_text())
+    names = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
+    assert "generate_launch_description" in names
+    text = (ROOT / "launch" / "meteorot.launch.py").read_text()
+    assert 'executable="simulator"' in text and 'executable="statistics"' in text
