@@ -208,7 +208,8 @@ class ReleaseSampler:
         disc = np.maximum(w0 * w0 + 4.0 * a * d, 0.0)
         denom = w0 + np.sqrt(disc)
         x = np.where(denom > 0.0, 2.0 * d / np.where(denom > 0.0, denom, 1.0), 0.0)
-        return e0 + np.clip(x, 0.0, h)
+        # strictly inside [0, E_s): r(E_s) = r_s produces no gas
+        return np.minimum(e0 + np.clip(x, 0.0, h), self.max_eccentric_anomaly * (1.0 - 1e-12))
 
     def sample_many(self, rng, n: int):
         """n releases: arrays (r [AU], true anomaly [deg])."""
