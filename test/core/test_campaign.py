@@ -322,3 +322,16 @@ def test_format_value_error_hand_computed():
     assert format_value_error(1.5e-7, 2e-8) == "(1.50 ± 0.20)e-07"
     assert format_value_error(float("nan"), 1.0) == "-"
     assert format_value_error(3.14159, float("nan")) == "3.14"
+
+
+def test_cli_errors_are_one_line(tmp_path, capsys, small_raw):
+    from meteorot_ros.cli import main
+    assert main(["campaign", str(tmp_path / "missing.yaml"), "--no-progress"]) == 2
+    assert "no such file" in capsys.readouterr().err
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump({**small_raw, "sizes": [0.01, "big"]}))
+    assert main(["campaign", str(bad), "--out", str(tmp_path / "o"), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "sizes[1]: must be a finite number, got 'big'" in err
+    assert main(["report", str(tmp_path)]) == 2
+    assert "not a campaign folder" in capsys.readouterr().err
