@@ -199,7 +199,9 @@ def test_dask_local_cluster_equals_serial_bit_for_bit(serial_run, small_raw, tmp
 
 
 # -- checkpointing and resume ------------------------------------------------------------
-def test_resume_after_sigkill_equals_uninterrupted_run(serial_run, small_raw, tmp_path):
+@pytest.mark.parametrize("workers", [1, 2])
+def test_resume_after_sigkill_equals_uninterrupted_run(serial_run, small_raw, tmp_path,
+                                                        workers):
     out, _ = serial_run
     target = tmp_path / "killed"
     config_file = tmp_path / "small.yaml"
@@ -208,7 +210,7 @@ def test_resume_after_sigkill_equals_uninterrupted_run(serial_run, small_raw, tm
         from meteorot_ros.core.campaign import load_config, run_campaign
         if __name__ == "__main__":
             run_campaign(load_config({str(config_file)!r}), {str(target)!r}, batch_size=1,
-                         progress=False)
+                         workers={workers}, progress=False)
     """)
     env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     proc = subprocess.Popen([sys.executable, "-c", script], env=env, start_new_session=True)
