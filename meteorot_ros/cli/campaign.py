@@ -67,5 +67,6 @@ def run(args) -> int:
         print(f"report: {out / 'summary.json'}, {out / 'table.md'}, {out / 'table.csv'}, "
               f"{len([f for f in summary['files'] if f.endswith('.png')])} figures")
         for interaction, fit in summary["fits"].items():
-            print(f"  fit {interaction}: xi0 = {fit['xi0']}, beta = {fit['beta']}")
+            print(f"  fit {interaction}: xi0 = {fit['xi0']:.4g}, beta = {fit['beta']:.4g} "
+                  f"({fit['n_points']} configurations)")
     return 0

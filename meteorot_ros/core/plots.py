@@ -191,7 +191,7 @@ def plot_xi_vs_size(summaries, fits, path):
     """xi against D per configuration, with the fitted law of each interaction."""
     gas_models = _ordered(s.gas_model for s in summaries)
     interactions = _ordered(s.interaction for s in summaries)
-    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    fig, ax = plt.subplots(figsize=(9.0, 4.8))
     offsets = np.linspace(-0.04, 0.04, max(len(gas_models), 1))
     sizes = [float(s.size) for s in summaries]
     for i, interaction in enumerate(interactions):
@@ -218,7 +218,7 @@ def plot_xi_vs_size(summaries, fits, path):
     ax.set_ylabel("$\\xi = (\\pi/5)\\, D\\, \\tilde f / \\tilde v_{ej}$")
     ax.set_title("Effective asymmetry parameter against size")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)
     plt.close(fig)

@@ -58,8 +58,8 @@ def format_value_error(value, error, digits: int = 2) -> str:
     """
     if value is None or not np.isfinite(value):
         return "-"
-    if error is None or not np.isfinite(error) or error <= 0:
-        return f"{value:.3g}"
+    if error is None or not np.isfinite(error) or error <= 1e-9 * abs(value):
+        return f"{value:.3g}"               # no (or only round-off) spread
     scale = 0
     if value != 0 and not 1e-3 <= abs(value) < 1e5:
         scale = int(math.floor(math.log10(abs(value))))

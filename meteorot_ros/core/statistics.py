@@ -338,7 +338,7 @@ def _summarize_columns(key: ConfigurationKey, data: dict, n_bootstrap: int,
                     boot[k].append(np.asarray(val, dtype=float))
         err = {}
         for k in names:
-            if n_bootstrap > 1:
+            if n_bootstrap > 1 and n > 1:   # one meteoroid: no spread to resample
                 s = np.concatenate(boot[k])
                 s = s[np.isfinite(s)]
                 err[k] = float(np.std(s, ddof=1)) if s.size > 1 else math.nan
@@ -531,7 +531,7 @@ def fit_deviations(summaries, fits: dict[str, AsymmetryFit]) -> list[dict]:
             pred = float(fit.predicted_f(s.size, s.v_median))
             row["f_predicted"] = pred
             row["deviation_percent"] = (s.f_median / pred - 1.0) * 100.0
-            if np.isfinite(s.f_median_err) and s.f_median_err > 0:
+            if np.isfinite(s.f_median_err) and s.f_median_err > 1e-9 * abs(s.f_median):
                 row["deviation_sigma"] = (s.f_median - pred) / s.f_median_err
         out.append(row)
     return out
