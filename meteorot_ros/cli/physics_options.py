@@ -8,8 +8,9 @@ no shape is given) and the integrator settings.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
-from ..core.body import Body, body_from_mesh, load_body
+from ..core.body import MESH_SUFFIXES, Body, body_from_mesh, load_body
 from ..core.comet import ENCKE, Comet
 from ..core.drag import INTERACTIONS
 from ..core.ejection import IntegratorSettings
@@ -20,9 +21,13 @@ DEFAULT_SHAPE_NAME = "perturbed_icosphere"
 
 
 def add_physics_options(parser: argparse.ArgumentParser, *, size_default=0.01) -> None:
-    parser.add_argument("--shape", metavar="PATH",
-                        help="meteoroid mesh (STL/OBJ/PLY); default: the project's generated "
+    parser.add_argument("--shape", metavar="PATH|NAME",
+                        help="meteoroid mesh file (STL/OBJ/PLY), or the name of a shape in the "
+                             "library (e.g. clay_03); default: the project's generated "
                              "irregular rock (perturbed icosphere, 5,120 facets)")
+    parser.add_argument("--shapes", metavar="DIR", type=Path, default=None,
+                        help="shape library to look NAME up in: a folder whose subfolders are "
+                             "sets of STL/OBJ/PLY meshes (default: the shipped shapes/)")
     parser.add_argument("--size", type=float, default=size_default, metavar="D",
                         help="equal-volume diameter D [m] (default %(default)s)")
     parser.add_argument("--density", type=float, default=1600.0,
@@ -57,7 +62,10 @@ def gas_model_from(args) -> GasModel:
 
 def body_from(args) -> Body:
     if args.shape:
-        return load_body(args.shape, args.size, args.density)
+        path = Path(args.shape)
+        if path.suffix.lower() in MESH_SUFFIXES or path.exists():       # a mesh file
+            return load_body(path, args.size, args.density)
+        return load_body(library_shape(args.shape, args.shapes), args.size, args.density)
     return body_from_mesh(perturbed_icosphere_mesh(), args.size, args.density,
                           name=DEFAULT_SHAPE_NAME, shape_set="generated",
                           source="meteorot_ros.core.reference_bodies.perturbed_icosphere_mesh")
@@ -65,3 +73,16 @@ def body_from(args) -> Body:
 
 def settings_from(args) -> IntegratorSettings:
     return IntegratorSettings(rtol=args.rtol)
+
+
+def library_shape(name: str, directory) -> Path:
+    """The mesh called `name` (file stem, or set/stem) in a shape library."""
+    from ..core.shapes import shape_sets
+    sets = shape_sets(directory)
+    wanted_set, _, stem = name.rpartition("/")
+    for set_name, paths in sets.items():
+        for path in paths:
+            if path.stem == stem and wanted_set in ("", set_name):
+                return path
+    known = ", ".join(p.stem for paths in sets.values() for p in paths[:2])
+    raise ValueError(f"no shape {name!r} in the library (for example: {known}, ...)")

@@ -73,3 +73,18 @@ def test_bad_input_one_line_exit_2(args, named, open_mesh):
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1, out.stderr
     assert named in lines[0] and "Traceback" not in out.stderr
+
+
+def test_eject_a_library_shape_by_name(tmp_path):
+    out = meteorot("eject", "--shape", "gravel_02", "--seed", "3", "--json")
+    assert out.returncode == 0, out.stderr
+    state = json.loads(out.stdout)
+    assert (state["shape_set"], state["shape_name"]) == ("gravel", "gravel_02")
+    # a user library: a folder of sets
+    (tmp_path / "scans").mkdir()
+    trimesh.creation.icosphere(subdivisions=3).export(tmp_path / "scans" / "pebble.stl")
+    out = meteorot("eject", "--shapes", str(tmp_path), "--shape", "pebble", "--json")
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["shape_set"] == "scans"
+    missing = meteorot("eject", "--shapes", str(tmp_path), "--shape", "boulder")
+    assert missing.returncode == 2 and "'boulder'" in missing.stderr
