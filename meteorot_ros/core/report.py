@@ -140,7 +140,7 @@ def markdown_table(summaries) -> str:
     from .plots import size_label
     head = ("| gas model | interaction | D | f(-2σ) [Hz] | median f [Hz] | f(+2σ) [Hz] "
             "| median v_ej [m/s] | ξ | Δf [%] | median tumbling [deg] | LAM fraction "
-            "| median L-flow [deg] | released | ejected | fell back | no lift-off "
+            "| median L-flow [deg] | median E_rot/E_trans | median stress [Pa] | released | ejected | fell back | no lift-off "
             "| step limit | time limit | failed |")
     lines = [head, "|" + "|".join("---" for _ in range(head.count("|") - 1)) + "|"]
     for s in summaries:
@@ -154,6 +154,8 @@ def markdown_table(summaries) -> str:
                  format_value_error(s.tumbling_median, s.tumbling_median_err),
                  format_value_error(s.lam_fraction, s.lam_fraction_err),
                  format_value_error(s.l_flow_median, s.l_flow_median_err),
+                 format_value_error(s.energy_ratio_median, s.energy_ratio_median_err),
+                 format_value_error(s.stress_median, s.stress_median_err),
                  str(s.n_released), str(s.n_ejected), str(s.n_fell_back),
                  str(s.n_no_liftoff), str(s.n_step_limit), str(s.n_time_limit),
                  str(s.n_failed)]
