@@ -8,6 +8,10 @@ reports
 
     efficiency = T(serial) / (W T(W processes))        (end to end)
     efficiency = T(1 process) / (W T(W processes))     (same start-up costs)
+    CPU-time efficiency = CPU(1 process) / CPU(W processes)
+
+The wall-clock figures need W otherwise idle cores: the script prints the
+share of the W cores its workers actually got, and the load average.
 
 It also checks that the W-process results equal the serial ones bit for
 bit (all columns but wall_time). By default the campaign is one
@@ -96,21 +100,27 @@ def main(argv=None) -> int:
 
         t_serial, serial = timed("serial")
         # W = 1 in a process pool: the same start-up (spawn, imports, tables) as W > 1
-        t_one, _ = _timed_pool(cp, config, work / "one_process", args.batch_size, 1)
-        t_many, many = _timed_pool(cp, config, work / f"{args.workers}_processes",
-                                   args.batch_size, args.workers)
+        t_one, _, cpu_one = _timed_pool(cp, config, work / "one_process", args.batch_size, 1)
+        t_many, many, cpu_many = _timed_pool(cp, config, work / f"{args.workers}_processes",
+                                             args.batch_size, args.workers)
         identical = serial.equals(many)
         figures = {
             "workers": args.workers, "meteoroids": args.per_config,
             "t_serial_s": t_serial, "t_one_process_s": t_one, "t_workers_s": t_many,
             "efficiency_vs_serial": t_serial / (args.workers * t_many),
             "efficiency_vs_one_process": t_one / (args.workers * t_many),
+            # the same work's CPU seconds on 1 and on W processes: < 1 means parallel
+            # overhead; wall-clock efficiency below it means the cores were shared
+            "cpu_efficiency": cpu_one / cpu_many,
+            "worker_cpu_share": cpu_many / (args.workers * t_many),
             "identical_results": bool(identical), "cpu_count": os.cpu_count(),
             "load_average": os.getloadavg(),
         }
         print(f"parallel efficiency on {args.workers} workers: "
               f"{100 * figures['efficiency_vs_serial']:.1f} % against the serial run, "
               f"{100 * figures['efficiency_vs_one_process']:.1f} % against 1 worker process; "
+              f"CPU-time efficiency {100 * figures['cpu_efficiency']:.1f} % (workers got "
+              f"{100 * figures['worker_cpu_share']:.0f} % of {args.workers} cores); "
               f"results identical to serial: {identical}; load average "
               f"{', '.join(f'{x:.2f}' for x in figures['load_average'])} on "
               f"{os.cpu_count()} CPUs")
@@ -122,7 +132,9 @@ def main(argv=None) -> int:
 
 
 def _timed_pool(cp, config, out, batch_size, workers):
+    import resource
     label = out.name
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
     # workers=1 would pick the serial executor: call the process executor directly
     store = cp.ResultsStore(out)
@@ -131,10 +143,15 @@ def _timed_pool(cp, config, out, batch_size, workers):
                           "per_config": config.per_config, "config": config.as_dict()})
     cp._execute_processes(config, batches, workers, store.write_batch)
     elapsed = time.perf_counter() - t
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     frame = store.read()
+    # CPU share: how much of W cores the workers actually got (others' load shows here)
     print(f"{label:>12}: {len(frame)} meteoroids in {elapsed:7.2f} s "
-          f"({len(frame) / elapsed:.3f} /s; integration {frame['wall_time'].sum():.1f} s CPU)")
-    return elapsed, frame.drop(columns="wall_time")
+          f"({len(frame) / elapsed:.3f} /s; integration {frame['wall_time'].sum():.1f} s; "
+          f"workers' CPU {cpu:.1f} s = {100 * cpu / (workers * elapsed):.0f} % of {workers} "
+          f"core(s))")
+    return elapsed, frame.drop(columns="wall_time"), cpu
 
 
 if __name__ == "__main__":
