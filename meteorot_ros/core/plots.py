@@ -8,7 +8,8 @@ screen is needed. Only `ejected` meteoroids are plotted.
   gas model): histogram of log10 f, the median (solid) and the 2 sigma
   bounds (dashed) marked, the median of every shape set as a coloured tick.
 * `plot_tumbling_histograms`: tumbling angle, panels (interaction, size),
-  one step histogram per gas model, medians dashed.
+  one step histogram per gas model, medians dashed, 2 sigma bounds as ticks
+  on the x axis.
 * `plot_l_flow_histograms`: angle between L and the gas flow, same layout,
   against the isotropic density sin(theta)/2.
 * `plot_xi_vs_size`: xi against D (log-log), bootstrap error bars, and the
@@ -26,7 +27,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .statistics import REFERENCE_SIZE  # noqa: E402
+from .statistics import REFERENCE_SIZE, quantiles  # noqa: E402
 
 GAS_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 SET_COLOURS = {"clay": "tab:brown", "fragments": "tab:gray", "gravel": "tab:olive"}
@@ -152,6 +153,9 @@ def _angle_grid(frame, summaries, column, summary_attr, path, title, xlabel, xma
                 if values.size:
                     ax.hist(values, bins=bins, density=True, histtype="step", lw=1.4,
                             color=colour, label=f"{gas} (N={values.size})")
+                    low, _, high = quantiles(values)      # 2 sigma bounds: ticks on the axis
+                    ax.plot([low, high], [0.0, 0.0], ls="none", marker="|", ms=16, mew=2,
+                            color=colour, transform=ax.get_xaxis_transform(), clip_on=False)
                 s = summary.get((gas, interaction, size))
                 if s is not None and np.isfinite(getattr(s, summary_attr)):
                     ax.axvline(getattr(s, summary_attr), color=colour, ls="--", lw=1.0)
@@ -165,7 +169,8 @@ def _angle_grid(frame, summaries, column, summary_attr, path, title, xlabel, xma
             if j == 0:
                 ax.set_ylabel("probability density [deg$^{-1}$]")
             ax.legend(fontsize=7, loc="upper right", framealpha=0.8)
-    fig.suptitle(title + " (dashed: medians)", fontsize=12)
+    fig.suptitle(title + " (dashed: medians; ticks on the axis: 2$\\sigma$ bounds)",
+                 fontsize=12)
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
