@@ -69,17 +69,29 @@ def publisher_qos(topic: str, depth: int = TRAJECTORY_DEPTH) -> QoSProfile:
     return trajectory_qos(depth)
 
 
+RECORDER_DEPTH = 1_000_000
+
+
 def recorder_qos(topic: str) -> QoSProfile:
     """What the recorder requests: compatible with `publisher_qos`, and deep.
 
-    KEEP_ALL on the reader side for every stream: the reader's history never
-    overwrites a sample that the recorder has not taken yet.
+    RELIABLE + KEEP_LAST(RECORDER_DEPTH), not KEEP_ALL: measured here (Fast
+    DDS 2.14), a KEEP_ALL reader stops at its default resource limit of 5,000
+    samples and silently drops what a burst brings beyond it although the
+    writer was told they arrived; a deep KEEP_LAST reader instead holds back
+    its acknowledgements, so a KEEP_ALL writer waits (back-pressure) and
+    nothing is lost. The history grows only as far as it is used.
     """
     durability = (DurabilityPolicy.TRANSIENT_LOCAL
                   if topic in (conv.TOPIC_FINAL_STATE, conv.TOPIC_INERTIA, conv.TOPIC_SUMMARY)
                   else DurabilityPolicy.VOLATILE)
-    return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=durability)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RECORDER_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=durability)
+
+
+def is_lossless(topic: str) -> bool:
+    """Streams whose publisher must wait rather than drop (KEEP_ALL)."""
+    return topic in (conv.TOPIC_FINAL_STATE, conv.TOPIC_INERTIA)
 
 
 # --- replay: offer what was recorded -------------------------------------------

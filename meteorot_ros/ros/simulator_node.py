@@ -32,6 +32,7 @@ import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
 from rclpy.node import Node
+from rclpy._rclpy_pybind11 import RCLError
 
 from meteorot_ros.ros import conversions as conv
 from meteorot_ros.ros import qos as qos_mod
@@ -331,6 +332,7 @@ class SimulatorNode(Node):
             self.pubs[topic] = self.create_publisher(conv.TOPIC_TYPES[topic], topic,
                                                      qos_mod.publisher_qos(topic, depth))
         self.published = {topic: 0 for topic in topics}
+        self.backpressure_waits = 0
         self.limiter = RateLimiter(values["max_publish_rate"])
         self.done = threading.Event()
         self.error = None
@@ -348,15 +350,37 @@ class SimulatorNode(Node):
 
     # --- publishing ---------------------------------------------------------------
 
-    def _publish(self, topic, msg):
-        self.pubs[topic].publish(msg)
+    def _publish(self, topic, msg, stop=None):
+        """Publish; on a KEEP_ALL stream whose history is full, wait and retry.
+
+        A reliable KEEP_ALL writer whose subscribers have not acknowledged
+        its history yet refuses a sample ("cannot publish data") after a short
+        block: that is back-pressure, never a reason to lose a final state.
+        """
+        deadline = None
+        while True:
+            try:
+                self.pubs[topic].publish(msg)
+                break
+            except RCLError:
+                if not qos_mod.is_lossless(topic):
+                    raise
+                now = time.monotonic()
+                deadline = deadline or now + float(self.params["ack_timeout"])
+                if now > deadline:
+                    raise
+                self.backpressure_waits += 1
+                if stop is not None and stop.wait(0.05):
+                    raise InterruptedError(f"stopped while {topic} was full")
+                elif stop is None:
+                    time.sleep(0.05)
         self.published[topic] += 1
 
     def publish_member(self, result: MemberResult, offset: float, stop=None) -> float:
         """Publish one meteoroid's streams; returns the sim time its flight ended."""
         mid = result.state.meteoroid_id
         body = _Body(result)
-        self._publish(conv.TOPIC_INERTIA, conv.body_to_inertia(body, mid, offset))
+        self._publish(conv.TOPIC_INERTIA, conv.body_to_inertia(body, mid, offset), stop)
         marker_every = int(self.params["marker_every"])
         traj = conv.TOPIC_ODOMETRY in self.pubs
         clock = conv.TOPIC_CLOCK in self.pubs
@@ -377,7 +401,7 @@ class SimulatorNode(Node):
         end = offset + (flight if math.isfinite(flight) and flight > 0.0 else 0.0)
         if clock and not traj:
             self._publish(conv.TOPIC_CLOCK, conv.clock_msg(end))
-        self._publish(conv.TOPIC_FINAL_STATE, conv.final_state_to_msg(result.state, end))
+        self._publish(conv.TOPIC_FINAL_STATE, conv.final_state_to_msg(result.state, end), stop)
         self.sim_time = end
         return end
 

@@ -126,3 +126,21 @@ def test_replay_republishes_with_timing_and_clock(pipeline_run, tmp_path, ros_en
     def payloads(bag):
         return sorted(r.data for r in read_bag(bag, topics=[conv.TOPIC_ODOMETRY]))
     assert payloads(tmp_path / "replayed") == payloads(reference / "bag")
+
+
+@pytest.mark.slow
+def test_no_final_state_is_lost_in_a_burst(tmp_path, ros_env, rock_mesh):
+    """7,000 final states as fast as the publisher can, into a recorder that
+    pauses to compute bootstrap summaries: beyond Fast DDS's default 5,000
+    samples of a KEEP_ALL history, yet every one is recorded (back-pressure)."""
+    n = 7000
+    env = dict(ros_env, BURST_BOOTSTRAP="1000", BURST_PERIOD="0.2")
+    result = run_isolated([sys.executable, HERE / "scenario_burst.py", tmp_path, n, rock_mesh],
+                          env, timeout=240)
+    report = json.loads(result.stdout.strip().splitlines()[-1])
+    assert report["statistics_status"] == 0, report
+    info = bag_info(tmp_path / "bag")
+    assert info.topics[conv.TOPIC_FINAL_STATE].message_count == n + 1
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["meteoroids"] == n
+    assert summary["counts"][conv.TOPIC_FINAL_STATE] == n + 1
