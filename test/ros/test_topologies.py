@@ -45,3 +45,31 @@ def test_two_shards_equal_one_simulator(pipeline_run, tmp_path, ros_env, rock_me
     summary = load_summary(out)
     assert summary["counts"] == summary["expected"]
     assert json.loads(json.dumps(summary["counts"]))["/meteorot/final_state"] == TEST_COUNT + 2
+
+
+def test_simulator_meteoroids_are_the_campaigns(pipeline_run, tmp_path, rock_mesh):
+    """Meteoroid i of the simulator is meteoroid (0, i) of `core.campaign` with
+    the same seed and configuration: same draw, same FinalState."""
+    import shutil
+    from conftest import TEST_SEED, TEST_SETTINGS
+    from meteorot_ros.core import campaign
+    from meteorot_ros.ros import simulator_node
+    reference, _ = pipeline_run
+    library = tmp_path / "shapes" / "custom"
+    library.mkdir(parents=True)
+    shutil.copy(rock_mesh, library / "rock.ply")
+    params = {name: default for name, (default, _) in simulator_node.PARAMETERS.items()}
+    for key, value in TEST_SETTINGS.items():
+        node, name = key.split(".")
+        if node == "simulator":
+            params[name] = type(params[name])(value)
+    params.update(seed=TEST_SEED, count=TEST_COUNT, shape_sets=["custom"],
+                  shapes_directory=str(tmp_path / "shapes"))
+    config = simulator_node.campaign_config(params)
+    context = campaign.WorkerContext(config)
+    states, _ = _states(reference)
+    for index in range(TEST_COUNT):
+        row = context.simulate(0, index)
+        expected = {k: v for k, v in row.items()
+                    if k not in ("wall_time", "configuration", "index")}
+        assert same(expected, states[index]), index
