@@ -39,7 +39,7 @@ def register(subparsers):
     p = subparsers.add_parser(
         "run", help="simulate a population over ROS 2 (simulator + statistics nodes), "
                     "record a bag, print the statistics",
-        description=__doc__.split("\n\n")[1] if __doc__ else None)
+        description=__doc__.split("\n\n")[2] if __doc__ else None)
     p.add_argument("--config", action="append", default=[], metavar="FILE",
                    help="ROS 2 parameter file (node keys simulator / statistics); repeatable")
     p.add_argument("--output", "-o", metavar="DIR",
@@ -141,7 +141,7 @@ def run_command(args) -> int:
         from meteorot_ros.ros import dds
         argv = [a for a in sys.argv[1:]]
         cmd = dds.netns_command([sys.executable, "-m", "meteorot_ros.cli", *argv])
-        env = dict(os.environ, METEOROT_IN_NETNS="1")
+        env = dict(_child_base_env(), METEOROT_IN_NETNS="1")
         return subprocess.call(cmd, env=env)
     if args.shards < 1:
         raise CommandError(f"--shards must be >= 1, got {args.shards}")
