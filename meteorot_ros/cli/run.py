@@ -304,7 +304,8 @@ def _run_processes(param_file, params, args, env, out: Path) -> int:
                       if p.poll() is not None and p.returncode != 0]
             if failed:
                 print(f"\nmeteorot run: {failed[0][0]} ended with status {failed[0][1]} "
-                      f"(see {out / (failed[0][0] + '.log')})", file=sys.stderr)
+                      f"(see {out / (failed[0][0] + '.log')}):", file=sys.stderr)
+                print(_last_lines(out / f"{failed[0][0]}.log", 4), file=sys.stderr)
                 interrupted = True
                 break
             time.sleep(0.2)

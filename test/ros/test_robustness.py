@@ -144,3 +144,12 @@ def test_no_final_state_is_lost_in_a_burst(tmp_path, ros_env, rock_mesh):
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["meteoroids"] == n
     assert summary["counts"][conv.TOPIC_FINAL_STATE] == n + 1
+
+
+def test_meteorot_run_reports_a_refused_parameter(tmp_path, ros_env, rock_mesh):
+    from conftest import meteorot_run
+    with pytest.raises(AssertionError) as failure:
+        meteorot_run(tmp_path / "run", ros_env, rock_mesh, "--set=simulator.interaction=sticky",
+                     timeout=90)
+    text = str(failure.value)
+    assert "-> 1" in text and "parameter 'interaction'" in text and "sticky" in text
