@@ -1,0 +1,35 @@
+# The 1 mm rows of the reference study (config/table1.yaml):
+# 3 gas models x 2 interactions = 6 configurations on 2P/Encke. A 1 mm
+# meteoroid spins at up to kHz, so one ejection costs 10-300 core-seconds:
+# these rows are run with fewer meteoroids per configuration.
+#   meteorot campaign config/table1_mm.yaml --per-config 20 --workers 2 --out out/table1_mm
+# Configuration c runs over gas_models x interactions x sizes, sizes fastest;
+# meteoroid i of configuration c draws its shape, attitude and release point
+# from SeedSequence(seed, spawn_key=(c, i)). Every key is validated on load.
+name: table1_mm
+description: >-
+  Reference study, 1 mm rows: 2P/Encke, 3 gas models x 2 gas-surface interactions,
+  36 shapes, release uniform in time on the orbit weighted by the gas production rate.
+seed: 20140101
+per_config: 200                  # the spec's full study is ~44,000 per configuration
+comet:
+  name: 2P/Encke
+  radius: 3950.0                 # Rc [m]
+  mass: 9.2e13                   # Mc [kg]
+  perihelion_au: 0.33            # q
+  semi_major_axis_au: 2.2178     # a
+meteoroid:
+  density: 1600.0                # rho_m [kg m^-3]
+gas_models: [M2002-050, M2002-002, J1995-100]
+interactions: [specular, diffuse]
+sizes: [0.001]                  # D [m]: 1 mm (the 1 cm and 10 cm rows: table1_cm_dm.yaml)
+shapes:
+  sets: [clay, fragments, gravel]   # drawn uniformly over all 36 shapes
+  directory: null                   # null: the package's shapes/
+shadowing: true
+integrator: {}                   # ejection.IntegratorSettings overrides (rtol, ...)
+statistics:
+  bootstrap: 1000                # resamples for the error of every median
+  seed: 0
+batch_size: 0                    # 0: automatic (checkpoint granularity)
+reference: null                  # this is the reference
