@@ -124,6 +124,7 @@ class StatisticsNode(Node):
         self.complete = threading.Event()
         self.closed = False
         self._dirty = False
+        self._latest_stamp = 0.0            # sim time of the latest final state
         self._markers_complete_at = None
         self._last_summary_time = 0.0
         self._writer = None
@@ -204,6 +205,7 @@ class StatisticsNode(Node):
                 f"(ids {done.first_index}..{done.first_index + done.count - 1})")
             return
         state = conv.final_state_from_msg(msg)
+        self._latest_stamp = max(self._latest_stamp, conv.stamp_to_seconds(msg.header.stamp))
         if state.meteoroid_id in self.final_states:
             self.duplicates += 1
         self.final_states[state.meteoroid_id] = state
@@ -249,10 +251,9 @@ class StatisticsNode(Node):
                 self._publish_summary(complete=False)
 
     def _sim_now(self) -> float:
-        if not self.final_states:
-            return 0.0
+        """Sim time of the summary: the latest final state (or marker) seen."""
         ends = [done.end_time for done in self.markers.values()]
-        return max(ends) if ends else 0.0
+        return max([self._latest_stamp, *ends])
 
     def _publish_summary(self, *, complete: bool):
         states = list(self.final_states.values())
