@@ -434,13 +434,24 @@ class SimulatorNode(Node):
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
         context = multiprocessing.get_context("spawn")   # never fork a DDS process
+        from collections import deque
+        pending = deque()
+        todo = iter(indices)
+        ahead = 2 * workers                      # integrate ahead, but boundedly
         with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            futures = [pool.submit(integrate_member, self.params, i) for i in indices]
             try:
-                for future in futures:
-                    yield future.result()
+                for index in todo:
+                    pending.append(pool.submit(integrate_member, self.params, index))
+                    if len(pending) >= ahead:
+                        break
+                while pending:
+                    result = pending.popleft().result()
+                    for index in todo:
+                        pending.append(pool.submit(integrate_member, self.params, index))
+                        break
+                    yield result
             finally:
-                for future in futures:
+                for future in pending:
                     future.cancel()
 
     def run_population(self, stop: threading.Event | None = None) -> None:

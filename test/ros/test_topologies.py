@@ -32,10 +32,11 @@ def test_composed_equals_separate_processes(pipeline_run, tmp_path, ros_env, roc
 def test_two_shards_equal_one_simulator(pipeline_run, tmp_path, ros_env, rock_mesh):
     """Simulators on index ranges [0, n) and [n, 2n) of the same seed, in two
     processes (namespaces /shard_0, /shard_1), feed one statistics node: the
-    merged result equals the single simulator of 2n meteoroids."""
+    merged result equals the single simulator of 2n meteoroids. Each shard
+    integrates in 2 worker processes here (the reference in-process)."""
     reference, _ = pipeline_run
     out = tmp_path / "shards"
-    meteorot_run(out, ros_env, rock_mesh, "--shards", "2")
+    meteorot_run(out, ros_env, rock_mesh, "--shards", "2", "--workers", "2")
     states, markers = _states(out)
     assert sorted(markers) == ["/shard_0/simulator", "/shard_1/simulator"]
     assert sorted((m.first_index, m.count) for m in markers.values()) == \
