@@ -9,7 +9,6 @@ the live ones. No ROS graph is needed.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 

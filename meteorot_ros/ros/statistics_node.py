@@ -19,8 +19,6 @@ ends. SIGINT and SIGTERM close the bag cleanly too.
 from __future__ import annotations
 
 import json
-import math
-import os
 import signal
 import sys
 import threading
