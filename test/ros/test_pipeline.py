@@ -207,3 +207,19 @@ def test_golden_regression(pipeline_run):
     for mid, values in golden["meteoroids"].items():
         assert _close(record["meteoroids"][mid], values), (mid, record["meteoroids"][mid], values)
     assert _close(record["summaries"], golden["summaries"])
+
+
+def test_trajectory_rate_is_capped(pipeline_run):
+    """The simulator never sends trajectory messages faster than
+    max_publish_rate (default 2,000/s, a token bucket of 50): measured on the
+    recorded publish times of the run."""
+    import numpy as np
+    from meteorot_ros.ros.simulator_node import PARAMETERS
+    out, _ = pipeline_run
+    rate = PARAMETERS["max_publish_rate"][0]
+    t = np.sort([r.publish_time_ns for r in read_bag(out / "bag", topics=[
+        conv.TOPIC_ODOMETRY, conv.TOPIC_WRENCH, conv.TOPIC_MARKER, conv.TOPIC_CLOCK])]) * 1e-9
+    assert len(t) > 200
+    window = 0.25
+    counts = np.searchsorted(t, t + window) - np.arange(len(t))
+    assert counts.max() <= rate * window + 50 + 4, counts.max()
