@@ -181,10 +181,12 @@ class StatisticsNode(Node):
         self._writer.write(topic, data, log_ns, publish_ns)
 
     def _make_callback(self, topic):
-        def callback(data, info=None):
+        # two required arguments: rclpy then hands over the MessageInfo
+        # (source and reception timestamps) with the CDR bytes
+        def callback(data, info):
             now = time.time_ns()
-            log_ns = int(info.get("received_timestamp", now)) if info else now
-            publish_ns = int(info.get("source_timestamp", log_ns)) if info else log_ns
+            log_ns = int(info.get("received_timestamp") or now) if info else now
+            publish_ns = int(info.get("source_timestamp") or log_ns) if info else log_ns
             with self._lock:
                 if self.closed:
                     return
