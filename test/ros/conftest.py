@@ -1,49 +1,13 @@
-"""Fixtures of the ROS tests: real processes, real DDS, kept on this host.
-
-Every process these tests start runs
-- inside a private network namespace with only `lo` up (`unshare --net`),
-  when the host allows it; otherwise with the loopback/SHM-only Fast DDS
-  profile (both: `meteorot_ros.ros.dds`);
-- with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a fresh ROS_DOMAIN_ID
-  claimed for this test session (`meteorot run` claims its own per run).
-The pytest process itself never joins DDS.
-"""
+"""Fixtures of the ROS tests: real processes, real DDS, kept on this host
+(see ros_helpers.py for how every process is isolated)."""
 
 from __future__ import annotations
 
-import json
 import os
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-from meteorot_ros.ros import dds  # noqa: E402
-
-HERE = Path(__file__).resolve().parent
-DATA = ROOT / "test" / "data"
-
-# the small, fast, seeded population of these tests (1 cm, M2002-050,
-# diffuse; a loose integrator tolerance keeps a meteoroid under a second)
-TEST_SETTINGS = {
-    "simulator.gas_model": "M2002-050",
-    "simulator.interaction": "diffuse",
-    "simulator.size": "0.01",
-    "simulator.rtol": "1.0e-7",
-    "simulator.sample_interval": "120.0",
-    "simulator.marker_every": "4",
-    "simulator.marker_triangles": "120",
-    "simulator.workers": "1",
-    "statistics.n_bootstrap": "200",
-    "statistics.summary_period": "0.5",
-}
-TEST_SEED = 7
-TEST_COUNT = 4
+from ros_helpers import HERE, ROOT, dds, meteorot_run
 
 
 def pytest_collection_modifyitems(config, items):
@@ -69,21 +33,6 @@ def ros_env(domain_claim):
     return dds.isolated_env(domain_claim.domain_id, base=env)
 
 
-def wrap(command):
-    """`command` inside a private network namespace when available."""
-    command = [str(c) for c in command]
-    return dds.netns_command(command) if dds.netns_available() else command
-
-
-def run_isolated(command, env, *, timeout=180, check=True, cwd=None):
-    result = subprocess.run(wrap(command), env=env, capture_output=True, text=True,
-                            timeout=timeout, cwd=cwd or ROOT)
-    if check and result.returncode != 0:
-        raise AssertionError(f"{' '.join(map(str, command))} -> {result.returncode}\n"
-                             f"stdout:\n{result.stdout[-4000:]}\nstderr:\n{result.stderr[-4000:]}")
-    return result
-
-
 @pytest.fixture(scope="session")
 def rock_mesh(tmp_path_factory):
     """A deterministic irregular rock (1,280 facets) as a mesh file."""
@@ -91,20 +40,6 @@ def rock_mesh(tmp_path_factory):
     path = tmp_path_factory.mktemp("shapes") / "rock.ply"
     perturbed_icosphere_mesh(seed=3, subdivisions=3).export(path)
     return path
-
-
-def meteorot_run(out: Path, env, rock: Path, *extra, count=TEST_COUNT, seed=TEST_SEED,
-                 timeout=240):
-    """`meteorot run` of the test population into `out`; the CompletedProcess."""
-    settings = [f"--set={k}={v}" for k, v in TEST_SETTINGS.items()]
-    command = [sys.executable, HERE / "cli_main.py", "run", "--output", out,
-               "--count", count, "--seed", seed, f"--set=simulator.shape={rock}",
-               *settings, "--no-plots", "--quiet", "--timeout", timeout - 20, *extra]
-    return run_isolated(command, env, timeout=timeout)
-
-
-def load_summary(out: Path) -> dict:
-    return json.loads((out / "summary.json").read_text())
 
 
 @pytest.fixture(scope="session")

@@ -179,7 +179,7 @@ def test_dds_isolation_environment():
 def test_ros_processes_see_only_loopback(ros_env):
     """Inside the tests' wrapper a process has only `lo` (when netns works)."""
     import sys
-    from conftest import run_isolated
+    from ros_helpers import run_isolated
     from meteorot_ros.ros import dds
     if not dds.netns_available():
         pytest.skip("no private network namespace here (loopback profile only)")
@@ -193,7 +193,7 @@ def test_parameter_files_declare_only_known_parameters():
     """config/*.yaml are ROS 2 parameter files whose every key is a declared
     parameter of its node (a typo would otherwise be ignored silently)."""
     import yaml
-    from conftest import ROOT
+    from ros_helpers import ROOT
     from meteorot_ros.ros import simulator_node, statistics_node
     declared = {"simulator": simulator_node.PARAMETERS, "statistics": statistics_node.PARAMETERS}
     for node, table in declared.items():
@@ -211,7 +211,7 @@ def test_parameter_files_declare_only_known_parameters():
 def test_console_scripts_and_launch_file():
     import ast
     import importlib
-    from conftest import ROOT
+    from ros_helpers import ROOT
     setup = (ROOT / "setup.py").read_text()
     for script, target in (("simulator", "meteorot_ros.ros.simulator_node:main"),
                            ("statistics", "meteorot_ros.ros.statistics_node:main")):

@@ -15,20 +15,11 @@ from pathlib import Path
 
 import pytest
 
-from conftest import DATA, TEST_COUNT, TEST_SEED, TEST_SETTINGS, load_summary
+from ros_helpers import DATA, TEST_COUNT, TEST_SEED, TEST_SETTINGS, load_summary, same
 from meteorot_ros.core.bag import bag_info, read_bag
 from meteorot_ros.ros import conversions as conv
 
 GOLDEN = DATA / "golden_pipeline.json"
-
-
-def same(a, b) -> bool:
-    """Equality of summaries, with NaN equal to NaN."""
-    if isinstance(a, dict) and isinstance(b, dict):
-        return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
-    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
-        return True
-    return a == b
 
 
 def decoded(bag, topic):
@@ -150,7 +141,7 @@ def test_statistics_from_the_bag_equal_the_live_ones(pipeline_run):
 def test_meteorot_stats_command(pipeline_run, tmp_path, ros_env):
     import subprocess
     import sys
-    from conftest import HERE
+    from ros_helpers import HERE
     out, _ = pipeline_run
     result = subprocess.run([sys.executable, HERE / "cli_main.py", "stats", out / "bag",
                              "--json", tmp_path / "s.json", "--view", tmp_path / "v.png"],

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from conftest import HERE, TEST_SETTINGS, run_isolated
+from ros_helpers import HERE, TEST_SETTINGS, run_isolated
 from meteorot_ros.cli.run import merged_parameters, write_param_file, _parse_sets
 from meteorot_ros.core.bag import bag_info, read_bag, repair_bag
 from meteorot_ros.ros import conversions as conv
@@ -109,7 +109,7 @@ def test_replay_republishes_with_timing_and_clock(pipeline_run, tmp_path, ros_en
     # the replayed messages arrived with the original spacing, stretched by 1/rate
     assert replayed.duration_ns * 1e-9 == pytest.approx(expected, rel=0.25, abs=0.6)
     from meteorot_ros.cli.stats import bag_statistics
-    from test_pipeline import same
+    from ros_helpers import same
     assert same(bag_statistics(tmp_path / "replayed")[0], bag_statistics(reference / "bag")[0])
     # the summary stream crossed from the statistics process to another one
     received = report["summaries_received"]
@@ -147,7 +147,7 @@ def test_no_final_state_is_lost_in_a_burst(tmp_path, ros_env, rock_mesh):
 
 
 def test_meteorot_run_reports_a_refused_parameter(tmp_path, ros_env, rock_mesh):
-    from conftest import meteorot_run
+    from ros_helpers import meteorot_run
     with pytest.raises(AssertionError) as failure:
         meteorot_run(tmp_path / "run", ros_env, rock_mesh, "--set=simulator.interaction=sticky",
                      timeout=90)

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import json
 
-from conftest import TEST_COUNT, load_summary, meteorot_run
-from test_pipeline import same
+from ros_helpers import TEST_COUNT, load_summary, meteorot_run, same
+
 from meteorot_ros.core.bag import bag_info
 from meteorot_ros.ros.statistics_node import final_states_from_bag
 
@@ -52,7 +52,7 @@ def test_simulator_meteoroids_are_the_campaigns(pipeline_run, tmp_path, rock_mes
     """Meteoroid i of the simulator is meteoroid (0, i) of `core.campaign` with
     the same seed and configuration: same draw, same FinalState."""
     import shutil
-    from conftest import TEST_SEED, TEST_SETTINGS
+    from ros_helpers import TEST_SEED, TEST_SETTINGS
     from meteorot_ros.core import campaign
     from meteorot_ros.ros import simulator_node
     reference, _ = pipeline_run
