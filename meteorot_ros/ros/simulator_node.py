@@ -5,7 +5,8 @@ makes no sense, loaded from config/simulator.yaml) pick the configuration
 (gas model, interaction, size, comet, shapes), the population (size `count`,
 `first_index`, campaign `seed`) and the streams (`sample_interval` of
 simulation time between trajectory samples, `max_publish_rate`). Meteoroid
-i of the population is derived from (seed, i) alone (see `members`), so a
+i of the population is derived from (seed, configuration, i) alone, exactly as
+in a campaign (`campaign_config`, `integrate_member`), so a
 population split into shards over several simulators -- possibly on other
 hosts -- gives the same meteoroids as one simulator.
 
@@ -159,7 +160,7 @@ def validate(values: dict) -> None:
                          f"{values['shapes_directory']!r}")
 
 
-# --- the population: meteoroid i from (seed, i) --------------------------------------
+# --- the population: meteoroid i from (seed, configuration, i) ----------------------
 
 def _comet(params):
     from meteorot_ros.core.comet import ENCKE
