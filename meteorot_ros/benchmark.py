@@ -16,13 +16,12 @@ import time
 import numpy as np
 
 from .core import dynamics
-from .core.body import Body
+from .core.body import Body, body_from_mesh
 from .core.comet import ENCKE
 from .core.drag import DirectionTable, facet_sum, fibonacci_directions, table_error
 from .core.ejection import IntegratorSettings, Release, eject, flight_parameters, random_attitude
 from .core.gas import gas_model
 from .core.reference_bodies import perturbed_icosphere_mesh
-from .core.body import body_from_mesh
 
 SIZES = (0.001, 0.01, 0.1)
 DISTANCES_AU = (0.33, 1.0)
@@ -38,14 +37,10 @@ def baseline_cost(body: Body, table: DirectionTable) -> float:
     params = flight_parameters(body, ENCKE, gas_model("M2002-050"), "diffuse", Release(1.0), table)
     y = np.zeros(dynamics.STATE_SIZE)
     y[0], y[6], y[10] = 1.5 * ENCKE.radius, 1.0, 0.3
-    _rhs_loop(y, 10, *params.args())
+    dynamics.rhs_benchmark_loop(y, 10, *params.args())                # compile first
     start = _cpu()
-    _rhs_loop(y, BASELINE_EVALUATIONS, *params.args())
+    dynamics.rhs_benchmark_loop(y, BASELINE_EVALUATIONS, *params.args())
     return _cpu() - start
-
-
-def _rhs_loop(y, count, *args):
-    return dynamics.rhs_benchmark_loop(y, count, *args)
 
 
 def evaluation_costs(body: Body, table: DirectionTable, repeats: int = 200) -> dict:
@@ -61,6 +56,7 @@ def evaluation_costs(body: Body, table: DirectionTable, repeats: int = 200) -> d
         for d in directions:
             table.evaluate(d, "diffuse", body.size)
     table_python = (_cpu() - start) / (loops * repeats)
+    dynamics.table_benchmark_loop(table.values, 6, directions, 1)      # compile first
     start = _cpu()
     dynamics.table_benchmark_loop(table.values, 6, directions, 100)
     table_compiled = (_cpu() - start) / (100 * repeats)
