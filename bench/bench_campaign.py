@@ -62,7 +62,6 @@ def main(argv=None) -> int:
     parser.add_argument("--json", default=None, help="also write the figures to this file")
     args = parser.parse_args(argv)
 
-    import pandas as pd
     from meteorot_ros.core import campaign as cp
 
     work = Path(tempfile.mkdtemp(prefix="bench_campaign_"))

@@ -9,7 +9,6 @@ machines of different speed, or under different load, can be compared.
 
 from __future__ import annotations
 
-import math
 import statistics
 import time
 

@@ -25,7 +25,6 @@ def register(subparsers):
 
 
 def run(args) -> int:
-    from meteorot_ros.core import statistics as st
     from meteorot_ros.core.report import format_deviations, write_report
 
     out = Path(args.dir)

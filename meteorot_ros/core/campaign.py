@@ -209,7 +209,6 @@ def parse_config(raw: dict, source: str = "<campaign>", base_dir: Path | None = 
     from .comet import Comet
     from .drag import INTERACTIONS
     from .ejection import IntegratorSettings
-    from .gas import gas_model
 
     if not isinstance(raw, dict):
         raise ValueError(f"{source}: a campaign file must be a mapping, got {type(raw).__name__}")

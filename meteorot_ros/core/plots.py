@@ -27,7 +27,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .statistics import REFERENCE_SIZE, quantiles  # noqa: E402
+from .statistics import quantiles  # noqa: E402
 
 GAS_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 SET_COLOURS = {"clay": "tab:brown", "fragments": "tab:gray", "gravel": "tab:olive"}
