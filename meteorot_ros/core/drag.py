@@ -136,13 +136,12 @@ def cube_map_directions(resolution: int) -> np.ndarray:
 
 
 @njit(cache=True, inline="always")
-def _catmull_rom(t, w):
+def _catmull_rom(t):
+    """The four Catmull-Rom weights at t in [0, 1] (a tuple: no allocation)."""
     t2 = t * t
     t3 = t2 * t
-    w[0] = 0.5 * (-t3 + 2.0 * t2 - t)
-    w[1] = 0.5 * (3.0 * t3 - 5.0 * t2 + 2.0)
-    w[2] = 0.5 * (-3.0 * t3 + 4.0 * t2 + t)
-    w[3] = 0.5 * (t3 - t2)
+    return (0.5 * (-t3 + 2.0 * t2 - t), 0.5 * (3.0 * t3 - 5.0 * t2 + 2.0),
+            0.5 * (-3.0 * t3 + 4.0 * t2 + t), 0.5 * (t3 - t2))
 
 
 @njit(cache=True)
@@ -172,10 +171,8 @@ def table_coefficients(table, d0, d1, d2, column, out):
     gb = (math.atan(cb / major) + math.pi / 4.0) * scale
     ia = min(max(int(ga), 0), n - 1)
     ib = min(max(int(gb), 0), n - 1)
-    wa = np.empty(4)
-    wb = np.empty(4)
-    _catmull_rom(ga - ia, wa)
-    _catmull_rom(gb - ib, wb)
+    wa = _catmull_rom(ga - ia)
+    wb = _catmull_rom(gb - ib)
     for c in range(6):
         out[c] = 0.0
     for p in range(4):
