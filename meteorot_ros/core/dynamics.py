@@ -53,8 +53,8 @@ FAILED = 4           # non-finite state or step size underflow
 class FlightParameters:
     """Everything the compiled right-hand side needs, as plain numbers and arrays."""
 
-    table: np.ndarray           # (6, n+3, n+3, 12) direction table, D = 1 m
-    column: int                 # 0 specular, 6 diffuse
+    table: np.ndarray           # (6, n+3, n+3, 6+) direction-table coefficients, D = 1 m
+    column: int                 # first of the six force/torque columns in `table`
     size: float                 # D [m]
     mass: float                 # [kg]
     inertia: np.ndarray         # (3,) principal moments

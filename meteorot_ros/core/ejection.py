@@ -85,8 +85,12 @@ def random_attitude(rng: np.random.Generator) -> np.ndarray:
 def flight_parameters(body: Body, comet: Comet, gas_model: GasModel, interaction: str,
                       release: Release, table: DirectionTable) -> dynamics.FlightParameters:
     u_max, speed, log_density = gas_model.kernel_profile()
+    # only this interaction's six coefficients, contiguous: a bicubic lookup
+    # then touches half the cache lines (the arithmetic is unchanged)
+    column = _COLUMNS[interaction]
+    coefficients = np.ascontiguousarray(table.values[..., column:column + 6])
     return dynamics.FlightParameters(
-        table=table.values, column=_COLUMNS[interaction], size=body.size, mass=body.mass,
+        table=coefficients, column=0, size=body.size, mass=body.mass,
         inertia=np.ascontiguousarray(body.inertia, dtype=float), mu=comet.mu,
         nucleus_radius=comet.radius, production_flux=gas_model.production_flux(release.r_au),
         profile_u_max=u_max, profile_speed=speed, profile_log_density=log_density)
