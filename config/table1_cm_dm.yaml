@@ -1,6 +1,6 @@
 # The 1 cm and 10 cm rows of the reference study (config/table1.yaml):
 # 3 gas models x 2 interactions x 2 sizes = 12 configurations on 2P/Encke.
-# A 1 mm ejection costs 10-300 core-seconds (spin up to kHz), so the 1 mm
+# A 1 mm ejection costs ~8 core-seconds on average (spin up to kHz), so the 1 mm
 # rows are run separately, with fewer meteoroids per configuration.
 #   meteorot campaign config/table1_cm_dm.yaml --per-config 200 --workers 2 --out out/table1_cm_dm
 # Configuration c runs over gas_models x interactions x sizes, sizes fastest;
