@@ -38,7 +38,7 @@ DEFAULT_TABLE_RESOLUTION = 24     # cells per cube-face edge
 RAY_BATCH = 400_000               # rays per embree call while tabulating
 SHADOW_RAY_OFFSET = 1e-5          # ray start offset off the facet, in units of D
 # column blocks of a table row: specular force, torque, diffuse force, torque
-_COLUMNS = {"specular": 0, "diffuse": 6}
+INTERACTION_COLUMNS = {"specular": 0, "diffuse": 6}
 
 _intersectors: "weakref.WeakKeyDictionary[Body, object]" = weakref.WeakKeyDictionary()
 
@@ -278,7 +278,7 @@ class DirectionTable:
 
     def evaluate(self, direction, interaction: str, size: float = 1.0):
         """Interpolated (force, torque) per unit rho u^2 for a body of diameter `size`."""
-        column = _COLUMNS[check_interaction(interaction)]
+        column = INTERACTION_COLUMNS[check_interaction(interaction)]
         d = _unit(direction)
         out = np.empty(6)
         table_coefficients(self.values, d[0], d[1], d[2], column, out)
@@ -294,7 +294,7 @@ def table_error(body: Body, table: DirectionTable, interaction: str, directions)
     directions = np.asarray(directions, dtype=float).reshape(-1, 3)
     directions = directions / np.linalg.norm(directions, axis=1, keepdims=True)
     direct = tabulate(body, directions, table.shadowing)
-    column = _COLUMNS[check_interaction(interaction)]
+    column = INTERACTION_COLUMNS[check_interaction(interaction)]
     out = np.empty(6)
     approx = np.empty((len(directions), 6))
     for k, d in enumerate(directions):

@@ -19,7 +19,7 @@ import numpy as np
 from . import dynamics
 from .body import Body
 from .comet import Comet
-from .drag import DEFAULT_TABLE_RESOLUTION, DirectionTable, _COLUMNS, check_interaction
+from .drag import DEFAULT_TABLE_RESOLUTION, DirectionTable, INTERACTION_COLUMNS, check_interaction
 from .final_state import FinalState, Outcome, RotationMode
 from .gas import GasModel
 from .spin import PRINCIPAL_TOLERANCE, rotate, spin_state
@@ -87,7 +87,7 @@ def flight_parameters(body: Body, comet: Comet, gas_model: GasModel, interaction
     u_max, speed, log_density = gas_model.kernel_profile()
     # only this interaction's six coefficients, contiguous: a bicubic lookup
     # then touches half the cache lines (the arithmetic is unchanged)
-    column = _COLUMNS[interaction]
+    column = INTERACTION_COLUMNS[interaction]
     coefficients = np.ascontiguousarray(table.values[..., column:column + 6])
     return dynamics.FlightParameters(
         table=coefficients, column=0, size=body.size, mass=body.mass,
