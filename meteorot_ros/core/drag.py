@@ -83,30 +83,15 @@ def _shadowed_rays(body: Body, facets: np.ndarray, directions: np.ndarray) -> np
 
 def lit_facets(body: Body, direction, shadowing: bool = True) -> np.ndarray:
     """Boolean mask of the facets that receive gas from body-frame direction e."""
-    d = _unit(direction)
-    lit = body.normals @ d < 0.0
-    if shadowing:
-        facing = np.flatnonzero(lit)
-        lit[facing[_shadowed_rays(body, facing, np.broadcast_to(d, (len(facing), 3)))]] = False
-    return lit
-
-
-def _facet_laws(normals, areas, centroids, d):
-    """(specular force, torque, diffuse force, torque) of the given facets."""
-    cos = normals @ d                          # n.e < 0 for every given facet
-    spec = (-2.0 * cos * cos * areas)[:, None] * normals
-    diff = (-cos * areas)[:, None] * (d[None, :] - (2.0 / 3.0) * normals)
-    return (spec.sum(axis=0), np.cross(centroids, spec).sum(axis=0),
-            diff.sum(axis=0), np.cross(centroids, diff).sum(axis=0))
+    return _lit_masks(body, _unit(direction)[None, :], shadowing)[:, 0]
 
 
 def facet_sum(body: Body, direction, interaction: str, shadowing: bool = True):
     """Direct facet sum: (force, torque) per unit rho u^2, body frame, SI at the body's D."""
-    check_interaction(interaction)
-    d = _unit(direction)
-    lit = lit_facets(body, d, shadowing)
-    fs, ms, fd, md = _facet_laws(body.normals[lit], body.areas[lit], body.centroids[lit], d)
-    return (fs, ms) if interaction == "specular" else (fd, md)
+    column = INTERACTION_COLUMNS[check_interaction(interaction)]
+    row = tabulate(body, _unit(direction)[None, :], shadowing)[0]
+    size = body.size
+    return row[column:column + 3] * size ** 2, row[column + 3:column + 6] * size ** 3
 
 
 # -- cube map -------------------------------------------------------------
