@@ -1,8 +1,8 @@
 # The 1 cm and 10 cm rows of the reference study (config/table1.yaml):
 # 3 gas models x 2 interactions x 2 sizes = 12 configurations on 2P/Encke.
 # A 1 mm ejection costs ~8 core-seconds on average (spin up to kHz), so the 1 mm
-# rows are run separately, with fewer meteoroids per configuration.
-#   meteorot campaign config/table1_cm_dm.yaml --per-config 200 --workers 2 --out out/table1_cm_dm
+# rows are run separately (config/table1_mm.yaml).
+#   meteorot campaign config/table1_cm_dm.yaml --per-config 262 --workers 2 --out out/table1_cm_dm
 # Configuration c runs over gas_models x interactions x sizes, sizes fastest;
 # meteoroid i of configuration c draws its shape, attitude and release point
 # from SeedSequence(seed, spawn_key=(c, i)). Every key is validated on load.

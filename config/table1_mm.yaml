@@ -1,8 +1,8 @@
 # The 1 mm rows of the reference study (config/table1.yaml):
 # 3 gas models x 2 interactions = 6 configurations on 2P/Encke. A 1 mm
 # meteoroid spins at up to kHz, so one ejection costs ~8 (up to ~70) core-s:
-# 200 per configuration take about 85 minutes on 2 workers.
-#   meteorot campaign config/table1_mm.yaml --per-config 200 --workers 2 --out out/table1_mm
+# 202 per configuration (>= 200 ejected) take about 85 minutes on 2 workers.
+#   meteorot campaign config/table1_mm.yaml --per-config 202 --workers 2 --out out/table1_mm
 # Configuration c runs over gas_models x interactions x sizes, sizes fastest;
 # meteoroid i of configuration c draws its shape, attitude and release point
 # from SeedSequence(seed, spawn_key=(c, i)). Every key is validated on load.
