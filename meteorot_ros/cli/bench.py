@@ -15,6 +15,9 @@ def register(subparsers) -> None:
                     "force/torque evaluation, direct facet sum vs direction table.")
     parser.add_argument("--count", type=int, default=5,
                         help="random attitudes per (D, r) (default %(default)s)")
+    parser.add_argument("--library-shapes", type=int, default=1, metavar="N",
+                        help="also time the first N shapes of each library set and measure "
+                             "their table error (default %(default)s; 0: skip)")
     parser.add_argument("--out", default="bench.json", help="JSON file (default %(default)s)")
     parser.set_defaults(func=run)
 
@@ -23,12 +26,15 @@ def run(args) -> int:
     from ..benchmark import format_benchmark, run_benchmark
     if args.count < 1:
         raise ValueError(f"--count must be >= 1, got {args.count!r}")
+    if not 0 <= args.library_shapes <= 12:
+        raise ValueError(f"--library-shapes must be in 0..12, got {args.library_shapes!r}")
 
     def progress(size, r_au, seed, cost):
         print(f"  D={size:g} m r={r_au:g} AU attitude {seed}: {cost:.3f} core-s",
               file=sys.stderr, flush=True)
 
-    result = run_benchmark(count=args.count, progress=progress)
+    result = run_benchmark(count=args.count, progress=progress,
+                           library_shapes=args.library_shapes)
     print(format_benchmark(result))
     Path(args.out).write_text(json.dumps(result, indent=2))
     print(f"\nwritten: {args.out}")

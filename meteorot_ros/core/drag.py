@@ -12,10 +12,10 @@ body without hitting it again. Torque M = sum r x df about the centre of mass.
 
 Because rho u^2 factors out, force and torque depend on the attitude only
 through e in the body frame. `DirectionTable` tabulates both interactions'
-coefficients on an equi-angular cube map of body-frame directions (computed
-once per shape at D = 1 m: force scales as D^2, torque as D^3), cached on disk
-under the mesh's content hash, and interpolated bicubically by a compiled
-kernel (`table_coefficients`, bicubic) inside the integrator.
+coefficients on a nearly equi-angular cube map of body-frame directions
+(computed once per shape at D = 1 m: force scales as D^2, torque as D^3),
+cached on disk under the mesh's content hash, and interpolated bicubically
+by a compiled kernel (`table_lookup`) inlined into the integrator.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from numba import njit
 from .body import Body
 
 INTERACTIONS = ("specular", "diffuse")
-TABLE_VERSION = 2
+TABLE_VERSION = 3              # 3: Pade-mapped cube map (2: equi-angular)
 DEFAULT_TABLE_RESOLUTION = 24     # cells per cube-face edge
 RAY_BATCH = 400_000               # rays per embree call while tabulating
 SHADOW_RAY_OFFSET = 1e-5          # ray start offset off the facet, in units of D
@@ -100,16 +100,45 @@ _FACE_AXES = np.array([[0, 1, 2], [0, 1, 2], [1, 2, 0], [1, 2, 0], [2, 0, 1], [2
 _FACE_SIGNS = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
 
 
-def cube_map_directions(resolution: int) -> np.ndarray:
-    """Unit node directions, shape (6, n+3, n+3, 3), equi-angular spacing.
+# The grid coordinate of a face is g = (n/2) (1 + phi(t)) for t = (minor
+# component / major component) in [-1, 1], where phi is the [3/2] Pade
+# approximant of (4/pi) atan(t), rescaled so that phi(1) = 1:
+#     phi(t) = (24/19) t (15 + 4 t^2) / (15 + 9 t^2)
+# phi is odd and strictly increasing (phi' > 0 everywhere) and stays within
+# 0.8 % of (4/pi) atan(t), so cells subtend nearly equal angles (as on an
+# equi-angular cube map) while the lookup costs two divisions, not two atans.
+PADE_SCALE = 24.0 / 19.0
 
-    Each face has n cells of angular width (pi/2)/n between -45 and +45
-    degrees, plus one ring of nodes beyond its edges (so that the bicubic
-    stencil never leaves the face).
+
+def grid_coordinate(t):
+    """phi(t) on [-1, 1] for |t| <= 1 (numpy or float); the lookup's map."""
+    t = np.asarray(t, dtype=float)
+    return PADE_SCALE * t * (15.0 + 4.0 * t * t) / (15.0 + 9.0 * t * t)
+
+
+def grid_tangent(s):
+    """The inverse of `grid_coordinate`: t with phi(t) = s (Newton, to 1 ulp)."""
+    s = np.asarray(s, dtype=float)
+    t = np.tan(s * math.pi / 4.0)                      # within 1 % of the root
+    for _ in range(50):
+        t2 = t * t
+        step = ((grid_coordinate(t) - s) * (15.0 + 9.0 * t2) ** 2
+                / (PADE_SCALE * (225.0 + 45.0 * t2 + 36.0 * t2 * t2)))
+        t = t - step
+        if np.all(np.abs(step) <= 1e-16 * np.maximum(1.0, np.abs(t))):
+            break
+    return t
+
+
+def cube_map_directions(resolution: int) -> np.ndarray:
+    """Unit node directions, shape (6, n+3, n+3, 3).
+
+    Each face has n cells between grid coordinates -1 and +1 (nearly equal
+    angles, see `grid_coordinate`), plus one ring of nodes beyond its edges
+    so that the bicubic stencil never leaves the face.
     """
     n = int(resolution)
-    step = (math.pi / 2.0) / n
-    t = np.tan(-math.pi / 4.0 + step * (np.arange(n + 3) - 1.0))
+    t = grid_tangent(-1.0 + (2.0 / n) * (np.arange(n + 3) - 1.0))
     a, b = np.meshgrid(t, t, indexing="ij")
     out = np.empty((6, n + 3, n + 3, 3))
     for face in range(6):
@@ -129,14 +158,15 @@ def _catmull_rom(t):
             0.5 * (-3.0 * t3 + 4.0 * t2 + t), 0.5 * (t3 - t2))
 
 
-@njit(cache=True)
-def table_coefficients(table, d0, d1, d2, column, out):
-    """Bicubic (Catmull-Rom) cube-map lookup: out[0:3] force, out[3:6] torque.
+@njit(cache=True, inline="always")
+def table_lookup(table, d0, d1, d2, column):
+    """Bicubic (Catmull-Rom) cube-map lookup: (Fx, Fy, Fz, Mx, My, Mz).
 
-    Per unit rho u^2 at D = 1 m. `table` has shape (6, n+3, n+3, 12) with one
-    padding ring per face; `column` is 0 (specular) or 6 (diffuse). The
-    interpolant is C1 inside each face, so the integrator's error control is
-    not disturbed by kinks at every cell edge.
+    Per unit rho u^2 at D = 1 m, for the body-frame flow direction d (unit
+    length not required). `table` has shape (6, n+3, n+3, C) with one padding
+    ring per face; columns column..column+5 are read. The interpolant is C1
+    inside each face, so the integrator's error control is not disturbed by
+    kinks at every cell edge. Inlined into the integrator's right-hand side.
     """
     n = table.shape[1] - 3
     a0 = abs(d0)
@@ -151,20 +181,46 @@ def table_coefficients(table, d0, d1, d2, column, out):
     else:
         face = 4 if d2 > 0.0 else 5
         major, ca, cb = a2, d0, d1
-    scale = n / (math.pi / 2.0)
-    ga = (math.atan(ca / major) + math.pi / 4.0) * scale
-    gb = (math.atan(cb / major) + math.pi / 4.0) * scale
+    inverse = 1.0 / major
+    ta = ca * inverse
+    tb = cb * inverse
+    ta2 = ta * ta
+    tb2 = tb * tb
+    half = 0.5 * n
+    ga = half * (1.0 + PADE_SCALE * ta * (15.0 + 4.0 * ta2) / (15.0 + 9.0 * ta2))
+    gb = half * (1.0 + PADE_SCALE * tb * (15.0 + 4.0 * tb2) / (15.0 + 9.0 * tb2))
     ia = min(max(int(ga), 0), n - 1)
     ib = min(max(int(gb), 0), n - 1)
     wa = _catmull_rom(ga - ia)
     wb = _catmull_rom(gb - ib)
-    for c in range(6):
-        out[c] = 0.0
+    c0 = c1 = c2 = c3 = c4 = c5 = 0.0
     for p in range(4):
+        r0 = r1 = r2 = r3 = r4 = r5 = 0.0
         for q in range(4):
-            w = wa[p] * wb[q]
-            for c in range(6):
-                out[c] += w * table[face, ia + p, ib + q, column + c]
+            w = wb[q]
+            k = column
+            r0 += w * table[face, ia + p, ib + q, k]
+            r1 += w * table[face, ia + p, ib + q, k + 1]
+            r2 += w * table[face, ia + p, ib + q, k + 2]
+            r3 += w * table[face, ia + p, ib + q, k + 3]
+            r4 += w * table[face, ia + p, ib + q, k + 4]
+            r5 += w * table[face, ia + p, ib + q, k + 5]
+        w = wa[p]
+        c0 += w * r0
+        c1 += w * r1
+        c2 += w * r2
+        c3 += w * r3
+        c4 += w * r4
+        c5 += w * r5
+    return c0, c1, c2, c3, c4, c5
+
+
+@njit(cache=True)
+def table_coefficients(table, d0, d1, d2, column, out):
+    """`table_lookup` into out[0:6] (force, torque), for callers outside the kernel."""
+    c = table_lookup(table, d0, d1, d2, column)
+    for k in range(6):
+        out[k] = c[k]
 
 
 def default_cache_directory() -> Path:

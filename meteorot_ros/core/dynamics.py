@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit
 from scipy.integrate._ivp import dop853_coefficients as _dop853
 
-from .drag import table_coefficients
+from .drag import table_lookup
 
 # Dormand-Prince 8(5,3): 12 stages, FSAL row appended for the error estimate
 N_STAGES = _dop853.N_STAGES
@@ -72,7 +72,7 @@ class FlightParameters:
                 self.profile_speed, self.profile_log_density)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def gas_state(z, nucleus_radius, production_flux, u_max, speed, log_density):
     """(rho_gas, v_gas) at distance z, interpolated in u = sqrt(ln(z/Rc))."""
     x = z / nucleus_radius
@@ -88,14 +88,15 @@ def gas_state(z, nucleus_radius, production_flux, u_max, speed, log_density):
     return rho, v
 
 
-@njit(cache=True)
-def body_wrench(y, table, column, size, mass, inertia, mu, nucleus_radius,
-                production_flux, u_max, speed, log_density, out):
-    """Gas force (out[0:3]) and torque (out[3:6]) in the body frame at state y."""
+@njit(cache=True, inline="always")
+def _wrench(y, table, column, size, nucleus_radius, production_flux, u_max, speed,
+            log_density):
+    """Gas force and torque in the body frame at state y, as a 6-tuple."""
     rx, ry, rz = y[0], y[1], y[2]
-    z = math.sqrt(rx * rx + ry * ry + rz * rz)
-    ex, ey, ez = rx / z, ry / z, rz / z
-    rho, vg = gas_state(z, nucleus_radius, production_flux, u_max, speed, log_density)
+    inverse_z = 1.0 / math.sqrt(rx * rx + ry * ry + rz * rz)
+    ex, ey, ez = rx * inverse_z, ry * inverse_z, rz * inverse_z
+    rho, vg = gas_state(1.0 / inverse_z, nucleus_radius, production_flux, u_max, speed,
+                        log_density)
     u = vg - (y[3] * ex + y[4] * ey + y[5] * ez)
     pressure = rho * u * u if u > 0.0 else 0.0
     qw, qx, qy, qz = y[6], y[7], y[8], y[9]
@@ -106,39 +107,46 @@ def body_wrench(y, table, column, size, mass, inertia, mu, nucleus_radius,
     dx = ex - qw * tx + (qy * tz - qz * ty)
     dy = ey - qw * ty + (qz * tx - qx * tz)
     dz = ez - qw * tz + (qx * ty - qy * tx)
-    table_coefficients(table, dx, dy, dz, column, out)
+    c0, c1, c2, c3, c4, c5 = table_lookup(table, dx, dy, dz, column)
     fscale = pressure * size * size
     mscale = fscale * size
-    for k in range(3):
-        out[k] *= fscale
-        out[k + 3] *= mscale
+    return (c0 * fscale, c1 * fscale, c2 * fscale, c3 * mscale, c4 * mscale, c5 * mscale)
 
 
 @njit(cache=True)
+def body_wrench(y, table, column, size, mass, inertia, mu, nucleus_radius,
+                production_flux, u_max, speed, log_density, out):
+    """Gas force (out[0:3]) and torque (out[3:6]) in the body frame at state y."""
+    w = _wrench(y, table, column, size, nucleus_radius, production_flux, u_max, speed,
+                log_density)
+    for k in range(6):
+        out[k] = w[k]
+
+
+@njit(cache=True, inline="always")
 def rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
-        production_flux, u_max, speed, log_density, wrench, dy):
-    """dy/dt of the 13-element state (wrench is scratch space of 6)."""
-    body_wrench(y, table, column, size, mass, inertia, mu, nucleus_radius,
-                production_flux, u_max, speed, log_density, wrench)
+        production_flux, u_max, speed, log_density, dy):
+    """dy/dt of the 13-element state, written into dy (inlined into the stepper)."""
+    fx, fy, fz, m1, m2, m3 = _wrench(y, table, column, size, nucleus_radius,
+                                     production_flux, u_max, speed, log_density)
     rx, ry, rz = y[0], y[1], y[2]
     z2 = rx * rx + ry * ry + rz * rz
-    z = math.sqrt(z2)
     qw, qx, qy, qz = y[6], y[7], y[8], y[9]
-    fx, fy, fz = wrench[0], wrench[1], wrench[2]
-    # R(q) F_body
+    # R(q) F_body / m
+    inverse_mass = 1.0 / mass
     tx = 2.0 * (qy * fz - qz * fy)
     ty = 2.0 * (qz * fx - qx * fz)
     tz = 2.0 * (qx * fy - qy * fx)
     gx = fx + qw * tx + (qy * tz - qz * ty)
     gy = fy + qw * ty + (qz * tx - qx * tz)
     gz = fz + qw * tz + (qx * ty - qy * tx)
-    gravity = mu / (z2 * z)
+    gravity = mu / (z2 * math.sqrt(z2))
     dy[0] = y[3]
     dy[1] = y[4]
     dy[2] = y[5]
-    dy[3] = gx / mass - gravity * rx
-    dy[4] = gy / mass - gravity * ry
-    dy[5] = gz / mass - gravity * rz
+    dy[3] = gx * inverse_mass - gravity * rx
+    dy[4] = gy * inverse_mass - gravity * ry
+    dy[5] = gz * inverse_mass - gravity * rz
     w1, w2, w3 = y[10], y[11], y[12]
     # dq/dt = 1/2 q (x) (0, w)
     dy[6] = 0.5 * (-qx * w1 - qy * w2 - qz * w3)
@@ -146,34 +154,55 @@ def rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
     dy[8] = 0.5 * (qw * w2 + qz * w1 - qx * w3)
     dy[9] = 0.5 * (qw * w3 + qx * w2 - qy * w1)
     i1, i2, i3 = inertia[0], inertia[1], inertia[2]
-    dy[10] = (wrench[3] - (i3 - i2) * w2 * w3) / i1
-    dy[11] = (wrench[4] - (i1 - i3) * w3 * w1) / i2
-    dy[12] = (wrench[5] - (i2 - i1) * w1 * w2) / i3
+    dy[10] = (m1 - (i3 - i2) * w2 * w3) / i1
+    dy[11] = (m2 - (i1 - i3) * w3 * w1) / i2
+    dy[12] = (m3 - (i2 - i1) * w1 * w2) / i3
 
 
 @njit(cache=True)
-def _rk_step(y, f0, h, K, y_new, scratch, wrench, A, B, C,
+def derivative(y, table, column, size, mass, inertia, mu, nucleus_radius,
+               production_flux, u_max, speed, log_density, dy):
+    """`rhs` as a callable kernel (for tests and tools outside the stepper)."""
+    rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
+        production_flux, u_max, speed, log_density, dy)
+
+
+@njit(cache=True)
+def _rk_step(y, f0, h, K, y_new, scratch, A, B, C,
              table, column, size, mass, inertia, mu, nucleus_radius,
              production_flux, u_max, speed, log_density):
-    """One DOP853 step from (y, f0) with step h; K[-1] = f(y_new) (FSAL)."""
+    """One DOP853 step from (y, f0) with step h; K[-1] = f(y_new) (FSAL).
+
+    Stage sums skip the tableau's zero coefficients (50 of 66 below the
+    diagonal are non-zero, 8 of 12 weights) and run over the state vector
+    in the inner loop.
+    """
     n = y.shape[0]
     for j in range(n):
         K[0, j] = f0[j]
     for s in range(1, N_STAGES):
         for j in range(n):
-            acc = 0.0
-            for k in range(s):
-                acc += A[s, k] * K[k, j]
-            scratch[j] = y[j] + h * acc
+            scratch[j] = 0.0
+        for k in range(s):
+            a = A[s, k]
+            if a != 0.0:
+                for j in range(n):
+                    scratch[j] += a * K[k, j]
+        for j in range(n):
+            scratch[j] = y[j] + h * scratch[j]
         rhs(scratch, table, column, size, mass, inertia, mu, nucleus_radius,
-            production_flux, u_max, speed, log_density, wrench, K[s])
+            production_flux, u_max, speed, log_density, K[s])
     for j in range(n):
-        acc = 0.0
-        for k in range(N_STAGES):
-            acc += B[k] * K[k, j]
-        y_new[j] = y[j] + h * acc
+        y_new[j] = 0.0
+    for k in range(N_STAGES):
+        b = B[k]
+        if b != 0.0:
+            for j in range(n):
+                y_new[j] += b * K[k, j]
+    for j in range(n):
+        y_new[j] = y[j] + h * y_new[j]
     rhs(y_new, table, column, size, mass, inertia, mu, nucleus_radius,
-        production_flux, u_max, speed, log_density, wrench, K[N_STAGES])
+        production_flux, u_max, speed, log_density, K[N_STAGES])
 
 
 @njit(cache=True)
@@ -187,8 +216,9 @@ def _error_norm(y, y_new, K, h, E3, E5, atol, rtol):
         e5 = 0.0
         e3 = 0.0
         for k in range(N_STAGES + 1):
-            e5 += E5[k] * K[k, j]
-            e3 += E3[k] * K[k, j]
+            if E5[k] != 0.0 or E3[k] != 0.0:
+                e5 += E5[k] * K[k, j]
+                e3 += E3[k] * K[k, j]
         err5 += (e5 / scale) ** 2
         err3 += (e3 / scale) ** 2
     if err5 == 0.0 and err3 == 0.0:
@@ -228,10 +258,9 @@ def integrate_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, o
     y_new = np.empty(n)
     y_try = np.empty(n)
     scratch = np.empty(n)
-    wrench = np.empty(6)
     if fresh:
         rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
-            production_flux, u_max, speed, log_density, wrench, f0)
+            production_flux, u_max, speed, log_density, f0)
     h_min_factor = 1e-14
     while True:
         if t >= t_stop:
@@ -246,7 +275,7 @@ def integrate_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, o
         if not soft_stop and t + h_step * (1.0 + 1e-9) >= t_stop:
             h_step = t_stop - t
             last = True
-        _rk_step(y, f0, h_step, K, y_new, scratch, wrench, A, B, C,
+        _rk_step(y, f0, h_step, K, y_new, scratch, A, B, C,
                  table, column, size, mass, inertia, mu, nucleus_radius,
                  production_flux, u_max, speed, log_density)
         err = _error_norm(y, y_new, K, h_step, E3, E5, atol, rtol)
@@ -268,7 +297,7 @@ def integrate_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, o
             h_cross = h_step
             for _ in range(30):
                 h_cross = h_lo + (outer_radius - z_lo) * (h_hi - h_lo) / (z_hi - z_lo)
-                _rk_step(y, f0, h_cross, K, y_try, scratch, wrench, A, B, C,
+                _rk_step(y, f0, h_cross, K, y_try, scratch, A, B, C,
                          table, column, size, mass, inertia, mu, nucleus_radius,
                          production_flux, u_max, speed, log_density)
                 z_try = math.sqrt(y_try[0] ** 2 + y_try[1] ** 2 + y_try[2] ** 2)
@@ -282,11 +311,13 @@ def integrate_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, o
                 y[j] = y_try[j]
             _normalise_quaternion(y)
             return REACHED_OUTER, t + h_cross, h, steps + 1, lifted_off
+        # FSAL: the last stage is dy/dt at y_new; renormalising the quaternion
+        # moves y by ~1e-15 relative, so the next step starts from K[-1]
+        # rather than paying a 13th evaluation
         for j in range(n):
             y[j] = y_new[j]
+            f0[j] = K[N_STAGES, j]
         _normalise_quaternion(y)
-        rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
-            production_flux, u_max, speed, log_density, wrench, f0)
         steps += 1
         t = t_stop if last else t + h_step
         if not math.isfinite(z_new):
@@ -303,13 +334,12 @@ def integrate_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, o
 def rhs_benchmark_loop(y, count, table, column, size, mass, inertia, mu, nucleus_radius,
                        production_flux, u_max, speed, log_density):
     """`count` rhs evaluations (the benchmark's machine-speed baseline)."""
-    wrench = np.empty(6)
     dy = np.empty(STATE_SIZE)
     total = 0.0
     for i in range(count):
         y[12] = 0.3 + 1e-9 * i
         rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
-            production_flux, u_max, speed, log_density, wrench, dy)
+            production_flux, u_max, speed, log_density, dy)
         total += dy[3]
     return total
 
@@ -317,11 +347,10 @@ def rhs_benchmark_loop(y, count, table, column, size, mass, inertia, mu, nucleus
 @njit(cache=True)
 def table_benchmark_loop(table, column, directions, loops):
     """`loops` passes of compiled table lookups over the given directions."""
-    out = np.empty(6)
     total = 0.0
     for _ in range(loops):
         for k in range(directions.shape[0]):
-            table_coefficients(table, directions[k, 0], directions[k, 1], directions[k, 2],
-                               column, out)
-            total += out[0]
+            c = table_lookup(table, directions[k, 0], directions[k, 1], directions[k, 2],
+                             column)
+            total += c[0]
     return total

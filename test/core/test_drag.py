@@ -150,3 +150,32 @@ def test_unknown_interaction_refused():
     body = body_from_mesh(box_mesh(), 0.01)
     with pytest.raises(ValueError, match="'elastic'"):
         drag.facet_sum(body, (1, 0, 0), "elastic")
+
+
+def test_grid_map_is_a_monotone_near_equiangular_bijection():
+    t = np.linspace(-1.2, 1.2, 2001)
+    s = drag.grid_coordinate(t)
+    assert np.all(np.diff(s) > 0.0)
+    assert drag.grid_coordinate(1.0) == pytest.approx(1.0, abs=1e-15)
+    assert drag.grid_coordinate(0.0) == 0.0
+    # within 0.8 % of the equi-angular coordinate (4/pi) atan(t) on the face
+    inside = np.abs(t) <= 1.0
+    equiangular = 4.0 / math.pi * np.arctan(t[inside])
+    assert np.max(np.abs(s[inside] - equiangular)) < 0.008
+    back = drag.grid_tangent(s)
+    assert np.max(np.abs(back - t)) < 1e-14
+
+
+def test_table_lookup_reproduces_node_values():
+    """At a node direction the bicubic lookup returns that node's value exactly:
+    the kernel's grid map and the builder's node placement agree."""
+    n = 6
+    nodes = drag.cube_map_directions(n)
+    values = np.random.default_rng(3).normal(size=nodes.shape[:3] + (12,))
+    out = np.empty(6)
+    for face in range(6):
+        for i in range(2, n + 1):             # nodes strictly inside the face (edge
+            for j in range(2, n + 1):         # nodes belong to two faces)
+                d = nodes[face, i, j]
+                drag.table_coefficients(values, d[0], d[1], d[2], 6, out)
+                assert np.allclose(out, values[face, i, j, 6:12], atol=1e-9), (face, i, j)
