@@ -666,7 +666,7 @@ def test_sigint_sigterm_leave_a_complete_bag(tmp_path, plan, signum):
     if signum == signal.SIGTERM:
         assert proc.returncode in (-signal.SIGTERM, 128 + signal.SIGTERM), err
     else:
-        assert "KeyboardInterrupt" in err
+        assert "KeyboardInterrupt" in err, err
     info = bag.bag_info(folder)
     assert info.complete and info.message_count >= 50
     meta = bag.read_metadata(folder)
