@@ -606,6 +606,10 @@ CHILD = textwrap.dedent("""
         print("ready", flush=True)
         time.sleep(60)
     else:
+        # the dispositions a terminal gives; a shell starting the test run in
+        # the background (no job control) hands the child SIGINT ignored
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
         bag.install_signal_close(writer)
         k = 0
         while True:                          # write until the signal arrives
