@@ -169,6 +169,9 @@ class CampaignConfig:
         d["shapes"] = {"sets": list(self.shape_sets)}
         shapes = self.shape_paths() if shapes is None else shapes
         d["shape_library"] = [[s, p.name, _file_digest(p)] for s, p in shapes]
+        from .drag import TABLE_VERSION
+        from .dynamics import KERNEL_VERSION
+        d["kernel"] = {"dynamics": KERNEL_VERSION, "direction_table": TABLE_VERSION}
         return json.loads(json.dumps(d))
 
 
@@ -755,6 +758,12 @@ def run_campaign(config: CampaignConfig, out_dir, *, per_config: int | None = No
             if old != fingerprint:
                 diff = sorted(k for k in set(old) | set(fingerprint)
                               if old.get(k) != fingerprint.get(k))
+                if "kernel" in diff:
+                    raise ValueError(
+                        f"{store.root} holds results of campaign {manifest.get('name')!r} made "
+                        f"by physics kernel {old.get('kernel', {'dynamics': 1})} (this is "
+                        f"{fingerprint['kernel']}): their trajectories differ, so they cannot "
+                        f"be extended; use another --out folder")
                 raise ValueError(
                     f"{store.root} holds campaign {manifest.get('name')!r} with a different "
                     f"configuration ({', '.join(diff)} differ); use another --out folder")

@@ -41,6 +41,12 @@ RK_E5 = np.ascontiguousarray(_dop853.E5)
 
 STATE_SIZE = 13
 
+# Bumped whenever a change to the right-hand side, the direction-table grid or
+# the stepper alters trajectories (campaign results record it, and a campaign
+# never mixes results of two kernels). 1: first release (equi-angular table,
+# 13 evaluations per step); 2: Pade-mapped table, inlined rhs, FSAL reuse.
+KERNEL_VERSION = 2
+
 # segment status codes returned by `integrate_segment`
 SEGMENT_END = 0      # reached t_stop
 REACHED_OUTER = 1    # z reached the outer radius (located to the tolerance)

@@ -262,6 +262,24 @@ def test_refuses_a_different_campaign_in_the_same_folder(serial_run, small_raw):
         cp.run_campaign(cp.parse_config({**small_raw, "seed": 12}), out, progress=False)
 
 
+def test_refuses_to_extend_results_of_another_kernel(serial_run, small_raw, tmp_path):
+    """Results made by another physics kernel are never mixed with new ones."""
+    out, _ = serial_run
+    config = cp.parse_config({**small_raw, "per_config": 2})
+    cp.run_campaign(config, tmp_path, progress=False, report=False)
+    store = cp.ResultsStore(tmp_path)
+    manifest = store.read_manifest()
+    assert manifest["fingerprint"]["kernel"]["dynamics"] >= 2
+    manifest["fingerprint"]["kernel"] = {"dynamics": 1, "direction_table": 2}
+    store.write_manifest(manifest)
+    with pytest.raises(ValueError, match=r"made by physics kernel .*'dynamics': 1"):
+        cp.run_campaign(config, tmp_path, per_config=3, progress=False, report=False)
+    del manifest["fingerprint"]["kernel"]          # a campaign of the first release
+    store.write_manifest(manifest)
+    with pytest.raises(ValueError, match=r"made by physics kernel"):
+        cp.run_campaign(config, tmp_path, per_config=3, progress=False, report=False)
+
+
 def test_lock_refuses_a_second_writer(tmp_path):
     store = cp.ResultsStore(tmp_path)
     with store.lock():

@@ -6,7 +6,8 @@ depends on the attitude history, and a different step sequence gives a
 different history -- so the two populations are nearly independent samples
 of one distribution and their medians differ by a fraction of a standard
 error, not by a vanishing amount. Measured (10 cm, M2002-050, diffuse, 48
-meteoroids): 0.42 of the bootstrap error of the median. A systematic
+meteoroids): 0.35 of the bootstrap error of the median (0.42 with the
+first release's kernel). A systematic
 tolerance effect would show up as a shift of several errors.
 """
 
