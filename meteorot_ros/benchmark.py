@@ -20,13 +20,12 @@ import numpy as np
 from numba import njit
 
 from .core import dynamics
-from .core.body import Body, body_from_mesh
+from .core.body import Body, body_from_mesh, load_body
 from .core.comet import ENCKE
-from .core.drag import DirectionTable, facet_sum, fibonacci_directions, table_error
+from .core.drag import DirectionTable, facet_sum, fibonacci_directions, table_errors
 from .core.ejection import IntegratorSettings, Release, eject, flight_parameters, random_attitude
 from .core.gas import gas_model
 from .core.reference_bodies import perturbed_icosphere_mesh
-from .core.body import load_body
 from .core.shapes import shape_sets
 
 SIZES = (0.001, 0.01, 0.1)
@@ -130,29 +129,32 @@ def yardstick_loop(y, count, table, size, mass, inertia, mu, nucleus_radius, pro
     return total
 
 
-def baseline_cost(body: Body, table: DirectionTable) -> float:
-    """Core-seconds of BASELINE_EVALUATIONS yardstick right-hand-side evaluations."""
-    params = flight_parameters(body, ENCKE, gas_model("M2002-050"), "diffuse", Release(1.0), table)
-    args = (params.table, params.size, params.mass, params.inertia, params.mu,
-            params.nucleus_radius, params.production_flux, params.profile_u_max,
-            params.profile_speed, params.profile_log_density)
+def _rhs_loop_cost(loop, args) -> float:
+    """Core-seconds of BASELINE_EVALUATIONS calls of a compiled rhs loop(y, count, *args)."""
     y = np.zeros(dynamics.STATE_SIZE)
     y[0], y[6], y[10] = 1.5 * ENCKE.radius, 1.0, 0.3
-    yardstick_loop(y, 10, *args)                                      # compile first
+    loop(y, 10, *args)                                                # compile first
     start = _cpu()
-    yardstick_loop(y, BASELINE_EVALUATIONS, *args)
+    loop(y, BASELINE_EVALUATIONS, *args)
     return _cpu() - start
+
+
+def _baseline_parameters(body: Body, table: DirectionTable) -> dynamics.FlightParameters:
+    return flight_parameters(body, ENCKE, gas_model("M2002-050"), "diffuse", Release(1.0), table)
+
+
+def baseline_cost(body: Body, table: DirectionTable) -> float:
+    """Core-seconds of BASELINE_EVALUATIONS yardstick right-hand-side evaluations."""
+    params = _baseline_parameters(body, table)
+    return _rhs_loop_cost(yardstick_loop, (
+        params.table, params.size, params.mass, params.inertia, params.mu,
+        params.nucleus_radius, params.production_flux, params.profile_u_max,
+        params.profile_speed, params.profile_log_density))
 
 
 def kernel_rhs_cost(body: Body, table: DirectionTable) -> float:
     """Core-seconds of BASELINE_EVALUATIONS evaluations of the current right-hand side."""
-    params = flight_parameters(body, ENCKE, gas_model("M2002-050"), "diffuse", Release(1.0), table)
-    y = np.zeros(dynamics.STATE_SIZE)
-    y[0], y[6], y[10] = 1.5 * ENCKE.radius, 1.0, 0.3
-    dynamics.rhs_benchmark_loop(y, 10, *params.args())                # compile first
-    start = _cpu()
-    dynamics.rhs_benchmark_loop(y, BASELINE_EVALUATIONS, *params.args())
-    return _cpu() - start
+    return _rhs_loop_cost(dynamics.rhs_benchmark_loop, _baseline_parameters(body, table).args())
 
 
 def evaluation_costs(body: Body, table: DirectionTable, repeats: int = 200) -> dict:
@@ -181,7 +183,7 @@ def run_benchmark(count: int = 5, sizes=SIZES, distances=DISTANCES_AU, progress=
     mesh = perturbed_icosphere_mesh()
     body0 = body_from_mesh(mesh, 0.01, name="perturbed_icosphere")
     table = DirectionTable.for_body(body0, shadowing=True)
-    errors = table_error(body0, table, "diffuse", fibonacci_directions(500))
+    errors = table_errors(body0, table, fibonacci_directions(500))
     # compile everything before timing
     eject(body0, ENCKE, gas_model("M2002-050"), "diffuse", Release(1.0),
           random_attitude(np.random.default_rng(0)), table=table,
@@ -190,8 +192,8 @@ def run_benchmark(count: int = 5, sizes=SIZES, distances=DISTANCES_AU, progress=
     result = {
         "facets": body0.facet_count,
         "table_resolution": table.resolution,
-        "table_error_diffuse": errors,
-        "table_error_specular": table_error(body0, table, "specular", fibonacci_directions(500)),
+        "table_error_diffuse": errors["diffuse"],
+        "table_error_specular": errors["specular"],
         "baseline_rhs_1e6_s": baseline,
         "kernel_rhs_1e6_s": kernel_rhs_cost(body0, table),
         "evaluation": evaluation_costs(body0, table),
@@ -235,11 +237,10 @@ def library_benchmark(count: int, per_set: int, baseline: float, progress=None) 
         for path in paths[:per_set]:
             body0 = load_body(path, 0.01, shape_set=set_name)
             table = DirectionTable.for_body(body0, shadowing=True)
+            errors = table_errors(body0, table, fibonacci_directions(500))
             record = {"shape_set": set_name, "name": body0.name, "facets": body0.facet_count,
-                      "table_error_diffuse": table_error(body0, table, "diffuse",
-                                                         fibonacci_directions(500)),
-                      "table_error_specular": table_error(body0, table, "specular",
-                                                          fibonacci_directions(500))}
+                      "table_error_diffuse": errors["diffuse"],
+                      "table_error_specular": errors["specular"]}
             for size, r_au in LIBRARY_CASES:
                 # the same file at another size: same content hash, same table
                 body = load_body(path, size, shape_set=set_name)

@@ -111,7 +111,11 @@ PADE_SCALE = 24.0 / 19.0
 
 
 def grid_coordinate(t):
-    """phi(t) on [-1, 1] for |t| <= 1 (numpy or float); the lookup's map."""
+    """phi(t) on [-1, 1] for |t| <= 1 (numpy or float); the lookup's map.
+
+    `table_lookup` evaluates the same formula inline with t^2 formed first; the
+    two differ in the last bit, and the tables on disk were built with this one.
+    """
     t = np.asarray(t, dtype=float)
     return PADE_SCALE * t * (15.0 + 4.0 * t * t) / (15.0 + 9.0 * t * t)
 
@@ -326,29 +330,39 @@ class DirectionTable:
         return out[:3] * size ** 2, out[3:] * size ** 3
 
 
-def table_error(body: Body, table: DirectionTable, interaction: str, directions) -> dict:
-    """RMS and max error of the table against the direct facet sum.
+def table_errors(body: Body, table: DirectionTable, directions) -> dict:
+    """RMS and max error of the table against the direct facet sum, per interaction.
 
     Errors are |M_table - M_direct| (and likewise for F) over the given
-    directions, relative to the RMS of |M_direct| (|F_direct|).
+    directions, relative to the RMS of |M_direct| (|F_direct|). One direct
+    sum (the ray casting) serves both interactions.
     """
     directions = np.asarray(directions, dtype=float).reshape(-1, 3)
     directions = directions / np.linalg.norm(directions, axis=1, keepdims=True)
     direct = tabulate(body, directions, table.shadowing)
-    column = INTERACTION_COLUMNS[check_interaction(interaction)]
     out = np.empty(6)
-    approx = np.empty((len(directions), 6))
-    for k, d in enumerate(directions):
-        table_coefficients(table.values, d[0], d[1], d[2], column, out)
-        approx[k] = out
-    exact = direct[:, column:column + 6]
-    result = {}
-    for label, sl in (("force", slice(0, 3)), ("torque", slice(3, 6))):
-        err = np.linalg.norm(approx[:, sl] - exact[:, sl], axis=1)
-        scale = math.sqrt(float(np.mean(np.sum(exact[:, sl] ** 2, axis=1))))
-        result[f"{label}_rms"] = math.sqrt(float(np.mean(err ** 2))) / scale
-        result[f"{label}_max"] = float(err.max()) / scale
-    return result
+    errors = {}
+    for interaction in INTERACTIONS:
+        column = INTERACTION_COLUMNS[interaction]
+        approx = np.empty((len(directions), 6))
+        for k, d in enumerate(directions):
+            table_coefficients(table.values, d[0], d[1], d[2], column, out)
+            approx[k] = out
+        exact = direct[:, column:column + 6]
+        result = {}
+        for label, sl in (("force", slice(0, 3)), ("torque", slice(3, 6))):
+            err = np.linalg.norm(approx[:, sl] - exact[:, sl], axis=1)
+            scale = math.sqrt(float(np.mean(np.sum(exact[:, sl] ** 2, axis=1))))
+            result[f"{label}_rms"] = math.sqrt(float(np.mean(err ** 2))) / scale
+            result[f"{label}_max"] = float(err.max()) / scale
+        errors[interaction] = result
+    return errors
+
+
+def table_error(body: Body, table: DirectionTable, interaction: str, directions) -> dict:
+    """`table_errors` of one interaction."""
+    check_interaction(interaction)
+    return table_errors(body, table, directions)[interaction]
 
 
 def fibonacci_directions(count: int) -> np.ndarray:

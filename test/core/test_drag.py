@@ -125,8 +125,11 @@ def test_direction_table_accuracy_and_disk_cache(tmp_path):
     again = drag.DirectionTable.for_body(body, shadowing=True, cache_dir=tmp_path)
     assert np.array_equal(table.values, again.values)
     directions = random_directions(300, seed=5)
+    errors = drag.table_errors(body, table, directions)
+    assert set(errors) == set(drag.INTERACTIONS)
     for interaction in drag.INTERACTIONS:
-        err = drag.table_error(body, table, interaction, directions)
+        err = errors[interaction]
+        assert err == drag.table_error(body, table, interaction, directions)
         assert err["torque_rms"] < 0.01 and err["force_rms"] < 0.002, err
     # evaluate() scales with the body's size as D^2 (force) and D^3 (torque)
     d = directions[0]
