@@ -166,14 +166,6 @@ def rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
 
 
 @njit(cache=True)
-def derivative(y, table, column, size, mass, inertia, mu, nucleus_radius,
-               production_flux, u_max, speed, log_density, dy):
-    """`rhs` as a callable kernel (for tests and tools outside the stepper)."""
-    rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
-        production_flux, u_max, speed, log_density, dy)
-
-
-@njit(cache=True)
 def _rk_step(y, f0, h, K, y_new, scratch, A, B, C,
              table, column, size, mass, inertia, mu, nucleus_radius,
              production_flux, u_max, speed, log_density):
@@ -339,7 +331,8 @@ def integrate_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, o
 @njit(cache=True)
 def rhs_benchmark_loop(y, count, table, column, size, mass, inertia, mu, nucleus_radius,
                        production_flux, u_max, speed, log_density):
-    """`count` rhs evaluations (the benchmark's machine-speed baseline)."""
+    """`count` evaluations of the current rhs (the benchmark's kernel figure; its
+    baseline is the frozen yardstick in `meteorot_ros.benchmark`)."""
     dy = np.empty(STATE_SIZE)
     total = 0.0
     for i in range(count):
