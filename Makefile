@@ -38,3 +38,4 @@ bench: $(STAMP)
 
 clean:
 	rm -rf build install log out .pytest_cache
+	find meteorot_ros -name '*.nbi' -delete -o -name '*.nbc' -delete   # numba caches (not dependency-aware)
