@@ -2,7 +2,16 @@
 
 State vector y (13 floats): position r (comet frame, 0:3), velocity v (3:6),
 attitude quaternion q = (w, x, y, z), scalar first, rotating body vectors
-into the comet frame (6:10), angular velocity w in the body frame (10:13).
+into the comet frame (6:10), angular velocity w in the body frame (10:13),
+and two first integrals of the torque-free motion carried along: the
+rotational energy E (13) and the angular momentum L in the comet frame
+(14:17), integrated from dE/dt = w . M and dL/dt = R(q) M. Without torque
+their derivatives vanish, so they stay exact; after every accepted step w is
+projected onto {w . I w = 2E, |I w| = |L|} and q is turned (about the axis
+normal to both) so that R(q) I w points along L (a projection method, Hairer,
+Lubich & Wanner, Geometric Numerical Integration, IV.4). The torque-free
+drift of E, |L| and the direction of L is then at rounding level at any
+tolerance, instead of growing with the number of rotations.
 
     dr/dt = v
     m dv/dt = R(q) F_body - G Mc m r / |r|^3
@@ -39,13 +48,15 @@ RK_C = np.ascontiguousarray(_dop853.C[:N_STAGES])
 RK_E3 = np.ascontiguousarray(_dop853.E3)
 RK_E5 = np.ascontiguousarray(_dop853.E5)
 
-STATE_SIZE = 13
+STATE_SIZE = 17
+DYNAMIC_SIZE = 13       # r, v, q, w: the components the error norm controls
 
 # Bumped whenever a change to the right-hand side, the direction-table grid or
 # the stepper alters trajectories (campaign results record it, and a campaign
 # never mixes results of two kernels). 1: first release (equi-angular table,
-# 13 evaluations per step); 2: Pade-mapped table, inlined rhs, FSAL reuse.
-KERNEL_VERSION = 2
+# 13 evaluations per step); 2: Pade-mapped table, inlined rhs, FSAL reuse;
+# 3: E and comet-frame L integrated alongside, w and q projected onto them.
+KERNEL_VERSION = 3
 
 # segment status codes returned by `integrate_segment`
 SEGMENT_END = 0      # reached t_stop
@@ -132,7 +143,7 @@ def body_wrench(y, table, column, size, mass, inertia, mu, nucleus_radius,
 @njit(cache=True, inline="always")
 def rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
         production_flux, u_max, speed, log_density, dy):
-    """dy/dt of the 13-element state, written into dy (inlined into the stepper)."""
+    """dy/dt of the state (r, v, q, w, E, L), written into dy (inlined into the stepper)."""
     fx, fy, fz, m1, m2, m3 = _wrench(y, table, column, size, nucleus_radius,
                                      production_flux, u_max, speed, log_density)
     rx, ry, rz = y[0], y[1], y[2]
@@ -163,6 +174,14 @@ def rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
     dy[10] = (m1 - (i3 - i2) * w2 * w3) / i1
     dy[11] = (m2 - (i1 - i3) * w3 * w1) / i2
     dy[12] = (m3 - (i2 - i1) * w1 * w2) / i3
+    # first integrals of the torque-free motion: dE/dt = w . M, dL/dt = R(q) M
+    dy[13] = w1 * m1 + w2 * m2 + w3 * m3
+    tx = 2.0 * (qy * m3 - qz * m2)
+    ty = 2.0 * (qz * m1 - qx * m3)
+    tz = 2.0 * (qx * m2 - qy * m1)
+    dy[14] = m1 + qw * tx + (qy * tz - qz * ty)
+    dy[15] = m2 + qw * ty + (qz * tx - qx * tz)
+    dy[16] = m3 + qw * tz + (qx * ty - qy * tx)
 
 
 @njit(cache=True)
@@ -205,8 +224,12 @@ def _rk_step(y, f0, h, K, y_new, scratch, A, B, C,
 
 @njit(cache=True)
 def _error_norm(y, y_new, K, h, E3, E5, atol, rtol):
-    """scipy's DOP853 error norm (mixed 5th/3rd-order estimate)."""
-    n = y.shape[0]
+    """scipy's DOP853 error norm (mixed 5th/3rd-order estimate) over r, v, q, w.
+
+    E and L are left out: they are driven by the same torque as w and are
+    integrated as accurately; controlling them too would only shorten steps.
+    """
+    n = DYNAMIC_SIZE
     err5 = 0.0
     err3 = 0.0
     for j in range(n):
@@ -230,6 +253,107 @@ def _normalise_quaternion(y):
     norm = math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
     for j in range(6, 10):
         y[j] /= norm
+
+
+@njit(cache=True)
+def set_first_integrals(y, inertia):
+    """Fill y[13:17] with E and the comet-frame L of the state's w and q."""
+    i1, i2, i3 = inertia[0], inertia[1], inertia[2]
+    w1, w2, w3 = y[10], y[11], y[12]
+    y[13] = 0.5 * (i1 * w1 * w1 + i2 * w2 * w2 + i3 * w3 * w3)
+    lx, ly, lz = _to_comet(y, i1 * w1, i2 * w2, i3 * w3)
+    y[14] = lx
+    y[15] = ly
+    y[16] = lz
+
+
+@njit(cache=True, inline="always")
+def _to_comet(y, bx, by, bz):
+    """R(q) b for the state's quaternion (body -> comet frame)."""
+    qw, qx, qy, qz = y[6], y[7], y[8], y[9]
+    tx = 2.0 * (qy * bz - qz * by)
+    ty = 2.0 * (qz * bx - qx * bz)
+    tz = 2.0 * (qx * by - qy * bx)
+    return (bx + qw * tx + (qy * tz - qz * ty), by + qw * ty + (qz * tx - qx * tz),
+            bz + qw * tz + (qx * ty - qy * tx))
+
+
+# largest relative change of w the projection may make; anything larger is
+# not an integration error (degenerate geometry) and is left alone
+PROJECTION_LIMIT = 1e-3
+
+
+@njit(cache=True)
+def project_first_integrals(y, inertia):
+    """Project w onto the carried E and |L|, then turn q so that R(q) I w is along L.
+
+    w moves along the span of I w and I^2 w (the constraint gradients), by
+    Newton's method on the two multipliers. Close to principal-axis rotation
+    the two constraints coincide; then only |L| is imposed (E follows to
+    second order). The quaternion is renormalised, then rotated by the
+    smallest rotation that takes R(q) I w onto L, which leaves the phase about
+    L untouched.
+    """
+    _normalise_quaternion(y)
+    i1, i2, i3 = inertia[0], inertia[1], inertia[2]
+    w1, w2, w3 = y[10], y[11], y[12]
+    energy = y[13]
+    lx, ly, lz = y[14], y[15], y[16]
+    l2 = lx * lx + ly * ly + lz * lz
+    w_norm = math.sqrt(w1 * w1 + w2 * w2 + w3 * w3)
+    if energy > 0.0 and l2 > 0.0 and w_norm > 0.0:
+        a1, a2, a3 = i1 * w1, i2 * w2, i3 * w3            # I w (gradient of E)
+        b1, b2, b3 = i1 * a1, i2 * a2, i3 * a3            # I^2 w (gradient of |L|^2 / 2)
+        dynamic_inertia = l2 / (2.0 * energy)
+        i_min = min(i1, min(i2, i3))
+        i_max = max(i1, max(i2, i3))
+        v1, v2, v3 = w1, w2, w3
+        for _ in range(3):
+            c1, c2, c3 = i1 * v1, i2 * v2, i3 * v3
+            g_e = 0.5 * (c1 * v1 + c2 * v2 + c3 * v3) - energy
+            g_l = 0.5 * (c1 * c1 + c2 * c2 + c3 * c3 - l2)
+            # d g / d lambda along (a, b)
+            j11 = c1 * a1 + c2 * a2 + c3 * a3
+            j12 = c1 * b1 + c2 * b2 + c3 * b3
+            j21 = i1 * c1 * a1 + i2 * c2 * a2 + i3 * c3 * a3
+            j22 = i1 * c1 * b1 + i2 * c2 * b2 + i3 * c3 * b3
+            det = j11 * j22 - j12 * j21
+            if (abs(det) > 1e-9 * abs(j11 * j22) and dynamic_inertia > i_min
+                    and dynamic_inertia < i_max):
+                la = (-g_e * j22 + g_l * j12) / det
+                lb = (-g_l * j11 + g_e * j21) / det
+                v1 += la * a1 + lb * b1
+                v2 += la * a2 + lb * b2
+                v3 += la * a3 + lb * b3
+            else:
+                la = -g_l / j21
+                v1 += la * a1
+                v2 += la * a2
+                v3 += la * a3
+        change = math.sqrt((v1 - w1) ** 2 + (v2 - w2) ** 2 + (v3 - w3) ** 2)
+        if math.isfinite(change) and change <= PROJECTION_LIMIT * w_norm:
+            y[10], y[11], y[12] = v1, v2, v3
+        # turn the attitude: the rotation taking u = R(q) I w onto L
+        ux, uy, uz = _to_comet(y, i1 * y[10], i2 * y[11], i3 * y[12])
+        norms = math.sqrt((ux * ux + uy * uy + uz * uz) * l2)
+        dot = ux * lx + uy * ly + uz * lz
+        sw = norms + dot
+        sx = uy * lz - uz * ly
+        sy = uz * lx - ux * lz
+        sz = ux * ly - uy * lx
+        turn = math.sqrt(sx * sx + sy * sy + sz * sz)
+        if sw > 0.0 and turn <= PROJECTION_LIMIT * sw:
+            norm = math.sqrt(sw * sw + turn * turn)
+            sw /= norm
+            sx /= norm
+            sy /= norm
+            sz /= norm
+            qw, qx, qy, qz = y[6], y[7], y[8], y[9]
+            y[6] = sw * qw - sx * qx - sy * qy - sz * qz
+            y[7] = sw * qx + sx * qw + sy * qz - sz * qy
+            y[8] = sw * qy - sx * qz + sy * qw + sz * qx
+            y[9] = sw * qz + sx * qy - sy * qx + sz * qw
+            _normalise_quaternion(y)
 
 
 @njit(cache=True)
@@ -307,15 +431,17 @@ def integrate_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, o
                     h_hi, z_hi = h_cross, z_try
             for j in range(n):
                 y[j] = y_try[j]
-            _normalise_quaternion(y)
+            project_first_integrals(y, inertia)
             return REACHED_OUTER, t + h_cross, h, steps + 1, lifted_off
-        # FSAL: the last stage is dy/dt at y_new; renormalising the quaternion
-        # moves y by ~1e-15 relative, so the next step starts from K[-1]
-        # rather than paying a 13th evaluation
+        # FSAL: the last stage is dy/dt at y_new; the projection moves w and q
+        # by about the local error, which changes dy/dt by J dy and the next
+        # step by h b1 J dy (b1 = 0.054, h |J| ~ 1): a few per cent of the
+        # local error, so the next step starts from K[-1] rather than paying
+        # a 13th evaluation
         for j in range(n):
             y[j] = y_new[j]
             f0[j] = K[N_STAGES, j]
-        _normalise_quaternion(y)
+        project_first_integrals(y, inertia)
         steps += 1
         t = t_stop if last else t + h_step
         if not math.isfinite(z_new):

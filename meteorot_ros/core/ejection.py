@@ -135,6 +135,7 @@ def eject(body: Body, comet: Comet, gas_model: GasModel, interaction: str, relea
     y[0] = comet.radius
     y[6] = attitude[3]
     y[7:10] = attitude[:3]
+    dynamics.set_first_integrals(y, params.inertia)     # w = 0: E = 0, L = 0
     outer = settings.outer_radius * comet.radius
     rtol = settings.rtol
     atol = np.concatenate([np.full(3, comet.radius * rtol), np.full(3, rtol),
