@@ -35,7 +35,7 @@ class Release:
 
 @dataclass(frozen=True)
 class IntegratorSettings:
-    rtol: float = 1e-7                  # relative tolerance of the DOP853 step control
+    rtol: float = 1e-6                  # relative tolerance of the DOP853 step control
     outer_radius: float = 25.0          # end of the flight, in nucleus radii
     max_steps: int = 50_000_000         # -> Outcome.STEP_LIMIT
     max_time: float = 1.0e7             # simulation seconds -> Outcome.TIME_LIMIT
@@ -52,8 +52,12 @@ class IntegratorSettings:
         for name, value, low, high in checks:
             if not (isinstance(value, (int, float)) and not isinstance(value, bool)
                     and math.isfinite(value) and low < value <= high):
+                hint = ""
+                if isinstance(value, str):
+                    # YAML 1.1 reads 1e-6 (no decimal point) as a string
+                    hint = " (a string: in YAML write a number with a decimal point, e.g. 1.0e-6)"
                 raise ValueError(f"integrator setting {name} must be in ({low}, {high}], "
-                                 f"got {value!r}")
+                                 f"got {value!r}{hint}")
 
 
 @dataclass(frozen=True)

@@ -78,6 +78,7 @@ def _frame(out):
     ({"sizez": [1]}, "sizez: unknown key"),
     ({"integrator": {"rtoll": 1e-6}}, "integrator.rtoll: unknown setting"),
     ({"integrator": {"rtol": -1.0}}, "integrator: integrator setting rtol"),
+    ({"integrator": {"rtol": "1e-6"}}, "in YAML write a number with a decimal point"),
     ({"meteoroid": {"density": 0}}, "meteoroid.density: must be > 0.0"),
     ({"shadowing": "yes"}, "shadowing: must be true or false"),
     ({"gas_models": ["M2002-050", {"name": "J1995-100", "overrides": {"gamma": 3.0}}]},

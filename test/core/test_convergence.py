@@ -30,7 +30,8 @@ def test_halving_the_tolerance_keeps_the_median_spin_frequency():
     paths = [p for paths in shape_sets().values() for p in paths]
     gas = gas_model("M2002-050")
     bodies = {}
-    frequencies = {1e-7: [], 5e-8: []}
+    default = IntegratorSettings().rtol
+    frequencies = {default: [], default / 2: []}
     for i in range(POPULATION):
         rng = np.random.default_rng([2024, i])
         path = paths[int(rng.integers(len(paths)))]
@@ -45,7 +46,7 @@ def test_halving_the_tolerance_keeps_the_median_spin_frequency():
                           settings=IntegratorSettings(rtol=rtol))
             if state.ejected:
                 values.append(state.spin_frequency)
-    coarse, fine = (np.array(frequencies[k]) for k in (1e-7, 5e-8))
+    coarse, fine = (np.array(frequencies[k]) for k in (default, default / 2))
     assert len(coarse) == len(fine) >= 0.9 * POPULATION
     error = bootstrap_error(fine, np.median, seed=0)
     shift = abs(np.median(coarse) - np.median(fine))
