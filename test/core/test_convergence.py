@@ -4,12 +4,22 @@ frequency by less than its statistical error (physics spec section 6).
 The spec asks for "far less". Individual flights are chaotic -- the spin-up
 depends on the attitude history, and a different step sequence gives a
 different history -- so the two populations are nearly independent samples
-of one distribution and their medians differ by a fraction of a standard
-error, not by a vanishing amount. Measured (10 cm, M2002-050, diffuse, 48
-meteoroids): 0.35 of the bootstrap error of the median (0.42 with the
-first release's kernel). A systematic
-tolerance effect would show up as a shift of several errors.
+of one distribution (at 10 cm only 12 % of the pairs agree within 1 % in f),
+and their medians differ by about one standard error of the median, not by a
+vanishing amount. Comparing the shift with one population's error, as the
+first version of this test did, is then a coin toss: with 48 meteoroids it
+gave 0.35 and 0.18 of the error at rtol 1e-7, and 2.6 at 1e-6.
+
+So the test asks two things that a systematic tolerance effect would fail:
+the two medians agree within twice their combined bootstrap error, and the
+paired shift (the mean of log10 f_coarse / f_fine over the same meteoroids)
+is within three of its standard errors of zero. Measured on 400 meteoroids at
+10 cm (M2002-050, diffuse): the paired shift against rtol 1e-7 is
+-0.009 +- 0.014 dex at 1e-6, +0.004 +- 0.015 at 5e-7 and +0.015 +- 0.015 at
+1e-5.
 """
+
+import math
 
 import numpy as np
 import pytest
@@ -22,7 +32,7 @@ from meteorot_ros.core.gas import gas_model
 from meteorot_ros.core.shapes import shape_sets
 from meteorot_ros.core.statistics import bootstrap_error
 
-POPULATION = 48
+POPULATION = 96
 
 
 @pytest.mark.slow
@@ -31,7 +41,8 @@ def test_halving_the_tolerance_keeps_the_median_spin_frequency():
     gas = gas_model("M2002-050")
     bodies = {}
     default = IntegratorSettings().rtol
-    frequencies = {default: [], default / 2: []}
+    tolerances = (default, default / 2)
+    pairs = []
     for i in range(POPULATION):
         rng = np.random.default_rng([2024, i])
         path = paths[int(rng.integers(len(paths)))]
@@ -41,13 +52,16 @@ def test_halving_the_tolerance_keeps_the_median_spin_frequency():
         body, table = bodies[path]
         attitude = random_attitude(rng)
         r_au = float(rng.uniform(0.4, 1.5))
-        for rtol, values in frequencies.items():
-            state = eject(body, ENCKE, gas, "diffuse", Release(r_au), attitude, table=table,
-                          settings=IntegratorSettings(rtol=rtol))
-            if state.ejected:
-                values.append(state.spin_frequency)
-    coarse, fine = (np.array(frequencies[k]) for k in (default, default / 2))
-    assert len(coarse) == len(fine) >= 0.9 * POPULATION
-    error = bootstrap_error(fine, np.median, seed=0)
+        states = [eject(body, ENCKE, gas, "diffuse", Release(r_au), attitude, table=table,
+                        settings=IntegratorSettings(rtol=rtol)) for rtol in tolerances]
+        if states[0].ejected and states[1].ejected:
+            pairs.append([s.spin_frequency for s in states])
+    coarse, fine = np.array(pairs).T
+    assert len(pairs) >= 0.9 * POPULATION
+    error = math.hypot(bootstrap_error(fine, np.median, seed=0),
+                       bootstrap_error(coarse, np.median, seed=0))
     shift = abs(np.median(coarse) - np.median(fine))
-    assert shift < error, (shift, error)
+    assert shift < 2 * error, (shift, error)
+    paired = np.log10(coarse / fine)
+    paired_error = paired.std(ddof=1) / math.sqrt(len(paired))
+    assert abs(paired.mean()) < 3 * paired_error, (paired.mean(), paired_error)
