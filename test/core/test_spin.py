@@ -43,12 +43,14 @@ def test_torque_free_rotor_conserves_energy_and_momentum(rtol):
     states, _ = torque_free(w0, 1e4 * period, rtol=rtol)
     w = states[-1, 10:13]
     e0, l0 = 0.5 * np.sum(INERTIA * w0 ** 2), np.linalg.norm(INERTIA * w0)
-    assert abs(0.5 * np.sum(INERTIA * w ** 2) / e0 - 1) < 1e-8
-    assert abs(np.linalg.norm(INERTIA * w) / l0 - 1) < 1e-8
-    # the comet-frame angular momentum is conserved too (attitude integration)
+    # the spec asks for < 1e-8; the projection onto the carried E and L keeps
+    # them to rounding error (measured: <= 2.2e-16)
+    assert abs(0.5 * np.sum(INERTIA * w ** 2) / e0 - 1) < 1e-13
+    assert abs(np.linalg.norm(INERTIA * w) / l0 - 1) < 1e-13
+    # the comet-frame angular momentum, direction included (attitude integration)
     q = states[-1, 6:10]
     l_comet = spin_state(INERTIA, w, (q[1], q[2], q[3], q[0]), (1, 0, 0)).angular_momentum
-    assert np.allclose(l_comet, INERTIA * w0, rtol=1e-7, atol=1e-7 * l0)
+    assert np.linalg.norm(l_comet - INERTIA * w0) < 1e-13 * l0
 
 
 @pytest.mark.parametrize("axis, mode", [(0, RotationMode.PRINCIPAL_LONG),
