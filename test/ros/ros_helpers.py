@@ -27,12 +27,13 @@ HERE = Path(__file__).resolve().parent
 DATA = ROOT / "test" / "data"
 
 # the small, fast, seeded population of these tests (1 cm, M2002-050,
-# diffuse; a loose integrator tolerance keeps a meteoroid under a second)
+# diffuse, at the default integrator tolerance, pinned so that the golden
+# data does not move with a change of the default)
 TEST_SETTINGS = {
     "simulator.gas_model": "M2002-050",
     "simulator.interaction": "diffuse",
     "simulator.size": "0.01",
-    "simulator.rtol": "1.0e-7",
+    "simulator.rtol": "1.0e-6",
     "simulator.sample_interval": "120.0",
     "simulator.marker_every": "4",
     "simulator.marker_triangles": "120",
