@@ -1,6 +1,6 @@
 """Equations of motion and the compiled integrator (physics spec section 6).
 
-State vector y (13 floats): position r (comet frame, 0:3), velocity v (3:6),
+State vector y (17 floats): position r (comet frame, 0:3), velocity v (3:6),
 attitude quaternion q = (w, x, y, z), scalar first, rotating body vectors
 into the comet frame (6:10), angular velocity w in the body frame (10:13),
 and two first integrals of the torque-free motion carried along: the
@@ -141,6 +141,17 @@ def body_wrench(y, table, column, size, mass, inertia, mu, nucleus_radius,
 
 
 @njit(cache=True, inline="always")
+def _to_comet(y, bx, by, bz):
+    """R(q) b for the state's quaternion (body -> comet frame)."""
+    qw, qx, qy, qz = y[6], y[7], y[8], y[9]
+    tx = 2.0 * (qy * bz - qz * by)
+    ty = 2.0 * (qz * bx - qx * bz)
+    tz = 2.0 * (qx * by - qy * bx)
+    return (bx + qw * tx + (qy * tz - qz * ty), by + qw * ty + (qz * tx - qx * tz),
+            bz + qw * tz + (qx * ty - qy * tx))
+
+
+@njit(cache=True, inline="always")
 def rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
         production_flux, u_max, speed, log_density, dy):
     """dy/dt of the state (r, v, q, w, E, L), written into dy (inlined into the stepper)."""
@@ -151,12 +162,7 @@ def rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
     qw, qx, qy, qz = y[6], y[7], y[8], y[9]
     # R(q) F_body / m
     inverse_mass = 1.0 / mass
-    tx = 2.0 * (qy * fz - qz * fy)
-    ty = 2.0 * (qz * fx - qx * fz)
-    tz = 2.0 * (qx * fy - qy * fx)
-    gx = fx + qw * tx + (qy * tz - qz * ty)
-    gy = fy + qw * ty + (qz * tx - qx * tz)
-    gz = fz + qw * tz + (qx * ty - qy * tx)
+    gx, gy, gz = _to_comet(y, fx, fy, fz)
     gravity = mu / (z2 * math.sqrt(z2))
     dy[0] = y[3]
     dy[1] = y[4]
@@ -176,12 +182,7 @@ def rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
     dy[12] = (m3 - (i2 - i1) * w1 * w2) / i3
     # first integrals of the torque-free motion: dE/dt = w . M, dL/dt = R(q) M
     dy[13] = w1 * m1 + w2 * m2 + w3 * m3
-    tx = 2.0 * (qy * m3 - qz * m2)
-    ty = 2.0 * (qz * m1 - qx * m3)
-    tz = 2.0 * (qx * m2 - qy * m1)
-    dy[14] = m1 + qw * tx + (qy * tz - qz * ty)
-    dy[15] = m2 + qw * ty + (qz * tx - qx * tz)
-    dy[16] = m3 + qw * tz + (qx * ty - qy * tx)
+    dy[14], dy[15], dy[16] = _to_comet(y, m1, m2, m3)
 
 
 @njit(cache=True)
@@ -265,17 +266,6 @@ def set_first_integrals(y, inertia):
     y[14] = lx
     y[15] = ly
     y[16] = lz
-
-
-@njit(cache=True, inline="always")
-def _to_comet(y, bx, by, bz):
-    """R(q) b for the state's quaternion (body -> comet frame)."""
-    qw, qx, qy, qz = y[6], y[7], y[8], y[9]
-    tx = 2.0 * (qy * bz - qz * by)
-    ty = 2.0 * (qz * bx - qx * bz)
-    tz = 2.0 * (qx * by - qy * bx)
-    return (bx + qw * tx + (qy * tz - qz * ty), by + qw * ty + (qz * tx - qx * tz),
-            bz + qw * tz + (qx * ty - qy * tx))
 
 
 # largest relative change of w the projection may make; anything larger is
