@@ -37,7 +37,7 @@ sys.path.insert(0, str(REPO))
 
 
 def generated_library(root: Path, per_set: int, subdivisions: int) -> Path:
-    from meteorot_ros.core.reference_bodies import perturbed_icosphere_mesh
+    from meteorot_ros.shape_library.reference_bodies import perturbed_icosphere_mesh
     for k, name in enumerate(("clay", "fragments", "gravel")):
         (root / name).mkdir(parents=True, exist_ok=True)
         for j in range(per_set):
@@ -62,7 +62,7 @@ def main(argv=None) -> int:
     parser.add_argument("--json", default=None, help="also write the figures to this file")
     args = parser.parse_args(argv)
 
-    from meteorot_ros.core import campaign as cp
+    from meteorot_ros.population import campaign as cp
 
     work = Path(tempfile.mkdtemp(prefix="bench_campaign_"))
     try:

@@ -19,14 +19,14 @@ import time
 import numpy as np
 from numba import njit
 
-from .core import dynamics
-from .core.body import Body, body_from_mesh, load_body
-from .core.comet import ENCKE
-from .core.drag import DirectionTable, facet_sum, fibonacci_directions, table_errors
-from .core.ejection import IntegratorSettings, Release, eject, flight_parameters, random_attitude
-from .core.gas import gas_model
-from .core.reference_bodies import perturbed_icosphere_mesh
-from .core.shapes import shape_sets
+from meteorot_ros.physics import dynamics
+from meteorot_ros.physics.body import Body, body_from_mesh, load_body
+from meteorot_ros.physics.comet import ENCKE
+from meteorot_ros.physics.drag import DirectionTable, facet_sum, fibonacci_directions, table_errors
+from meteorot_ros.physics.ejection import IntegratorSettings, Release, eject, flight_parameters, random_attitude
+from meteorot_ros.physics.gas import gas_model
+from meteorot_ros.shape_library.reference_bodies import perturbed_icosphere_mesh
+from meteorot_ros.shape_library.sets import shape_sets
 
 SIZES = (0.001, 0.01, 0.1)
 LIBRARY_CASES = ((0.01, 1.0), (0.001, 0.33))     # (D, r_au) timed on library shapes

@@ -48,7 +48,7 @@ def _resolve_config(name: str) -> Path:
 
 
 def run(args) -> int:
-    from meteorot_ros.core.campaign import load_config, run_campaign
+    from meteorot_ros.population.campaign import load_config, run_campaign
 
     if args.batch_size is not None and args.batch_size < 1:
         raise ValueError(f"--batch-size must be >= 1, got {args.batch_size!r}")

@@ -7,9 +7,9 @@ import math
 
 import numpy as np
 
-from ..core.drag import check_interaction
-from ..core.ejection import Release, eject, random_attitude
-from ..core.final_state import FinalState
+from meteorot_ros.physics.drag import check_interaction
+from meteorot_ros.physics.ejection import Release, eject, random_attitude
+from meteorot_ros.physics.final_state import FinalState
 from .physics_options import add_physics_options, body_from, comet_from, gas_model_from, \
     settings_from
 

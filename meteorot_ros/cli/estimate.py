@@ -5,9 +5,9 @@ from __future__ import annotations
 import json
 import math
 
-from ..core import analytic
-from ..core.comet import ENCKE, Comet
-from ..core.gas import gas_model
+from meteorot_ros.physics import analytic
+from meteorot_ros.physics.comet import ENCKE, Comet
+from meteorot_ros.physics.gas import gas_model
 
 
 def register(subparsers) -> None:

@@ -10,12 +10,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..core.body import MESH_SUFFIXES, Body, body_from_mesh, load_body
-from ..core.comet import ENCKE, Comet
-from ..core.drag import INTERACTIONS
-from ..core.ejection import IntegratorSettings
-from ..core.gas import GAS_MODEL_NAMES, GasModel, gas_model
-from ..core.reference_bodies import perturbed_icosphere_mesh
+from meteorot_ros.physics.body import MESH_SUFFIXES, Body, body_from_mesh, load_body
+from meteorot_ros.physics.comet import ENCKE, Comet
+from meteorot_ros.physics.drag import INTERACTIONS
+from meteorot_ros.physics.ejection import IntegratorSettings
+from meteorot_ros.physics.gas import GAS_MODEL_NAMES, GasModel, gas_model
+from meteorot_ros.shape_library.reference_bodies import perturbed_icosphere_mesh
 
 DEFAULT_SHAPE_NAME = "perturbed_icosphere"
 
@@ -68,7 +68,7 @@ def body_from(args) -> Body:
         return load_body(library_shape(args.shape, args.shapes), args.size, args.density)
     return body_from_mesh(perturbed_icosphere_mesh(), args.size, args.density,
                           name=DEFAULT_SHAPE_NAME, shape_set="generated",
-                          source="meteorot_ros.core.reference_bodies.perturbed_icosphere_mesh")
+                          source="meteorot_ros.shape_library.reference_bodies.perturbed_icosphere_mesh")
 
 
 def settings_from(args) -> IntegratorSettings:
@@ -77,7 +77,7 @@ def settings_from(args) -> IntegratorSettings:
 
 def library_shape(name: str, directory) -> Path:
     """The mesh called `name` (file stem, or set/stem) in a shape library."""
-    from ..core.shapes import shape_sets
+    from meteorot_ros.shape_library.sets import shape_sets
     sets = shape_sets(directory)
     wanted_set, _, stem = name.rpartition("/")
     for set_name, paths in sets.items():

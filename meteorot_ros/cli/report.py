@@ -25,7 +25,7 @@ def register(subparsers):
 
 
 def run(args) -> int:
-    from meteorot_ros.core.report import format_deviations, write_report
+    from meteorot_ros.population.report import format_deviations, write_report
 
     out = Path(args.dir)
     summary = write_report(out, reference=args.reference)

@@ -65,7 +65,8 @@ def register(subparsers) -> None:
 
 
 def _generate(args) -> int:
-    from ..core import shape_generator, shapes
+    from meteorot_ros.shape_library import generator as shape_generator
+    from meteorot_ros.shape_library import sets as shapes
 
     out = args.out if args.out is not None else resources.shapes_directory()
     seed = shape_generator.DEFAULT_SEED if args.seed is None else args.seed
@@ -86,7 +87,8 @@ def _generate(args) -> int:
 
 
 def _render(args) -> int:
-    from ..core import contact_sheet, shapes
+    from meteorot_ros.shape_library import contact_sheet
+    from meteorot_ros.shape_library import sets as shapes
 
     directory = shapes_argument(args)
     sets = shapes.load_bodies(directory, 1.0)
@@ -97,7 +99,7 @@ def _render(args) -> int:
 
 
 def _check(args) -> int:
-    from ..core import shapes
+    from meteorot_ros.shape_library import sets as shapes
 
     directory = shapes_argument(args)
     sets = shapes.validate_shape_sets(directory)  # MeshError -> exit 2
@@ -116,7 +118,7 @@ def _check(args) -> int:
                     f"c/a {stats.c_over_a:.3f}  convexity {stats.convexity:.4f}  "
                     f"crease {stats.crease_index:.2f}  planar {stats.planar_fraction:.2f}")
             if args.asymmetry and manifest is None:
-                from ..core.body import body_from_mesh
+                from meteorot_ros.physics.body import body_from_mesh
                 body = body_from_mesh(mesh, 1.0, name=path.stem)
                 values = shapes.asymmetries(body)
                 line += "  asymmetry " + " ".join(f"{v:.4f}" for v in values.values())

@@ -1,1 +1,11 @@
-"""Thin rclpy layer: nodes and message conversions around the core."""
+"""The ROS 2 layer: rclpy lives here and nowhere else.
+
+The simulator and statistics nodes, the one place where core objects become
+messages and back (`conversions`), QoS profiles (`qos`), keeping DDS on this
+host (`dds`), bag replay onto the graph (`replay`) and the 3-D bag view
+(`bag_view`).
+
+May import: every other sub-package of meteorot_ros, rclpy and the ROS
+message packages. Nothing outside `meteorot_ros.ros` and `meteorot_ros.cli`
+imports it.
+"""

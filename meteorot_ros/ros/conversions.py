@@ -38,7 +38,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker
 
-from meteorot_ros.core.final_state import FinalState, Outcome
+from meteorot_ros.physics.final_state import FinalState, Outcome
 
 COMET_FRAME = "comet"
 METEOROID_FRAME_PREFIX = "meteoroid_"

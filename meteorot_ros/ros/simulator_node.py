@@ -57,7 +57,7 @@ def _descriptor(description, kind, *, read_only=True, int_range=None, float_rang
 
 def _gas_names():
     try:
-        from meteorot_ros.core.gas import GAS_MODEL_NAMES
+        from meteorot_ros.physics.gas import GAS_MODEL_NAMES
         return tuple(GAS_MODEL_NAMES)
     except ImportError:
         return ("M2002-050", "M2002-002", "J1995-100")
@@ -163,7 +163,7 @@ def validate(values: dict) -> None:
 # --- the population: meteoroid i from (seed, configuration, i) ----------------------
 
 def _comet(params):
-    from meteorot_ros.core.comet import ENCKE
+    from meteorot_ros.physics.comet import ENCKE
     return ENCKE
 
 
@@ -176,7 +176,7 @@ def campaign_config(params: dict):
     release. So a simulator, a shard of simulators and `meteorot campaign`
     with the same seed give the same meteoroids.
     """
-    from meteorot_ros.core import campaign
+    from meteorot_ros.population import campaign
     integrator = []
     if params["rtol"] > 0.0:
         integrator.append(("rtol", float(params["rtol"])))
@@ -209,8 +209,8 @@ class _Context:
         return cls._instances[key]
 
     def __init__(self, params):
-        from meteorot_ros.core import campaign
-        from meteorot_ros.core.orbit import KeplerOrbit, ReleaseSampler
+        from meteorot_ros.population import campaign
+        from meteorot_ros.population.orbit import KeplerOrbit, ReleaseSampler
         self.params = params
         self.config = campaign_config(params)
         if params["shape"]:
@@ -233,7 +233,7 @@ class _Context:
         if self.context is not None:
             return self.context.body(shape_index, size)
         if shape_index not in self._bodies:
-            from meteorot_ros.core.body import load_body
+            from meteorot_ros.physics.body import load_body
             shape_set, path = self.shapes[shape_index]
             self._bodies[shape_index] = load_body(path, size, self.config.density,
                                                   shape_set=shape_set)
@@ -242,7 +242,7 @@ class _Context:
     def table(self, body):
         if self.context is not None:
             return self.context.table(body)
-        from meteorot_ros.core.drag import DirectionTable
+        from meteorot_ros.physics.drag import DirectionTable
         return DirectionTable.for_body(body, self.config.shadowing, None,
                                        self.settings.table_resolution)
 
@@ -250,8 +250,8 @@ class _Context:
 def integrate_member(params: dict, index: int) -> MemberResult:
     """Integrate meteoroid `index` of the population (also in a worker process)."""
     import numpy as np
-    from meteorot_ros.core import campaign
-    from meteorot_ros.core.ejection import Release, eject
+    from meteorot_ros.population import campaign
+    from meteorot_ros.physics.ejection import Release, eject
     ctx = _Context.get(params)
     draw = campaign.draw_meteoroid(ctx.config.seed, int(params["configuration"]), int(index),
                                    len(ctx.shapes), ctx.sampler)
@@ -488,7 +488,7 @@ class SimulatorNode(Node):
     def publish_complete(self, first: int, count: int, end_time: float) -> None:
         published = dict(self.published)
         published[conv.TOPIC_FINAL_STATE] += 1          # the marker itself
-        from meteorot_ros.core.campaign import ID_STRIDE
+        from meteorot_ros.population.campaign import ID_STRIDE
         done = conv.PopulationComplete(
             source=self.get_fully_qualified_name(), seed=int(self.params["seed"]),
             first_index=first, count=count, published=published, end_time=end_time,

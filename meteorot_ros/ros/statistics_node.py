@@ -2,9 +2,9 @@
 
 It subscribes to every stream of the simulator(s) with raw (CDR) callbacks,
 writes each message unchanged into a rosbag2-layout MCAP bag
-(`meteorot_ros.core.bag.BagWriter`), decodes the final states through
+(`meteorot_ros.bags.bag.BagWriter`), decodes the final states through
 `conversions`, keeps them per configuration and publishes the population
-statistics (`meteorot_ros.core.statistics`) on /meteorot/summary as results
+statistics (`meteorot_ros.population.statistics`) on /meteorot/summary as results
 arrive, plus a final one when the population is complete. Its own summaries
 are written into the bag too.
 
@@ -46,11 +46,11 @@ def summarize(final_states, *, n_bootstrap: int = 1000, seed: int = 0) -> dict:
     """{configuration label: flat statistics} of a list of FinalStates.
 
     The one entry point both the live node and `meteorot stats BAG` use;
-    the statistics themselves are `meteorot_ros.core.statistics`. States are
+    the statistics themselves are `meteorot_ros.population.statistics`. States are
     ordered by meteoroid id first, so that the result never depends on the
     order in which messages arrived.
     """
-    from meteorot_ros.core import statistics
+    from meteorot_ros.population import statistics
     states = sorted(final_states, key=lambda s: (s.meteoroid_id, s.seed))
     if not states:
         return {}
@@ -129,7 +129,7 @@ class StatisticsNode(Node):
         self._bag_topics = set()
         bag_path = values["bag_path"]
         if bag_path:
-            from meteorot_ros.core.bag import BagWriter
+            from meteorot_ros.bags.bag import BagWriter
             self._writer = BagWriter(bag_path)
         self.summary_pub = self.create_publisher(
             conv.DiagnosticArray, conv.TOPIC_SUMMARY, qos_mod.summary_qos())
@@ -158,7 +158,7 @@ class StatisticsNode(Node):
     # --- recording -------------------------------------------------------------
 
     def _add_bag_topic(self, topic: str):
-        from meteorot_ros.core import message_definitions
+        from meteorot_ros.bags import message_definitions
         msgtype = conv.type_name(conv.TOPIC_TYPES[topic])
         profiles = []
         type_hash = ""
@@ -169,7 +169,7 @@ class StatisticsNode(Node):
             profiles = profiles or [qos_mod.publisher_qos(topic)]
         if not type_hash.startswith("RIHS01_"):
             type_hash = message_definitions.type_hash(msgtype)
-        from meteorot_ros.core.bag import qos_profiles_yaml
+        from meteorot_ros.bags.bag import qos_profiles_yaml
         self._writer.add_topic(topic, msgtype, qos_profiles_yaml(profiles), type_hash)
         self._bag_topics.add(topic)
 
@@ -301,7 +301,7 @@ def final_states_from_bag(path):
     A bag whose recorder died still yields the final states of its complete
     chunks.
     """
-    from meteorot_ros.core.bag import read_bag
+    from meteorot_ros.bags.bag import read_bag
     states, markers = {}, {}
     for record in read_bag(path, topics=[conv.TOPIC_FINAL_STATE]):
         msg = deserialize_message(record.data, conv.DiagnosticArray)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from meteorot_ros.core.final_state import FinalState
+from meteorot_ros.physics.final_state import FinalState
 
 
 def meteorot(*args, timeout=300):

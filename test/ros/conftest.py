@@ -36,7 +36,7 @@ def ros_env(domain_claim):
 @pytest.fixture(scope="session")
 def rock_mesh(tmp_path_factory):
     """A deterministic irregular rock (1,280 facets) as a mesh file."""
-    from meteorot_ros.core.reference_bodies import perturbed_icosphere_mesh
+    from meteorot_ros.shape_library.reference_bodies import perturbed_icosphere_mesh
     path = tmp_path_factory.mktemp("shapes") / "rock.ply"
     perturbed_icosphere_mesh(seed=3, subdivisions=3).export(path)
     return path

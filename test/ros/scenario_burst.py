@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 
 def synthetic_state(i):
-    from meteorot_ros.core.final_state import FinalState
+    from meteorot_ros.physics.final_state import FinalState
     values = {}
     for field in dataclasses.fields(FinalState):
         values[field.name] = {"int": 0, "float": 0.5, "bool": True}.get(field.type, "x")

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 
-from meteorot_ros.core.final_state import FinalState
+from meteorot_ros.physics.final_state import FinalState
 from meteorot_ros.ros import conversions as conv
 
 

@@ -7,7 +7,7 @@ import json
 
 from ros_helpers import TEST_COUNT, load_summary, meteorot_run, same
 
-from meteorot_ros.core.bag import bag_info
+from meteorot_ros.bags.bag import bag_info
 from meteorot_ros.ros.statistics_node import final_states_from_bag
 
 
@@ -53,7 +53,7 @@ def test_simulator_meteoroids_are_the_campaigns(pipeline_run, tmp_path, rock_mes
     the same seed and configuration: same draw, same FinalState."""
     import shutil
     from ros_helpers import TEST_SEED, TEST_SETTINGS
-    from meteorot_ros.core import campaign
+    from meteorot_ros.population import campaign
     from meteorot_ros.ros import simulator_node
     reference, _ = pipeline_run
     library = tmp_path / "shapes" / "custom"

@@ -1,4 +1,4 @@
-"""meteorot_ros.core.message_definitions: .msg text, dependencies, RIHS01 hashes."""
+"""meteorot_ros.bags.message_definitions: .msg text, dependencies, RIHS01 hashes."""
 
 import json
 import sys
@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from meteorot_ros.core import message_definitions as md
+from meteorot_ros.bags import message_definitions as md
 
 SHARE = Path(sys.prefix) / "share"
 SEP = "=" * 80

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from meteorot_ros.core import drag
-from meteorot_ros.core.body import body_from_mesh
-from meteorot_ros.core.reference_bodies import (box_mesh, ellipsoid_mesh, notched_block_mesh,
+from meteorot_ros.physics import drag
+from meteorot_ros.physics.body import body_from_mesh
+from meteorot_ros.shape_library.reference_bodies import (box_mesh, ellipsoid_mesh, notched_block_mesh,
                                                 perturbed_icosphere_mesh, sphere_mesh)
 
 

@@ -76,7 +76,7 @@ class GasSpec:
     overrides: tuple = ()           # ((key, value), ...) sorted
 
     def build(self):
-        from .gas import gas_model
+        from meteorot_ros.physics.gas import gas_model
         return gas_model(self.name, **dict(self.overrides))
 
     @property
@@ -127,12 +127,12 @@ class CampaignConfig:
         return out
 
     def settings(self):
-        from .ejection import IntegratorSettings
+        from meteorot_ros.physics.ejection import IntegratorSettings
         return IntegratorSettings(**dict(self.integrator))
 
     def shape_paths(self) -> list[tuple[str, Path]]:
         """[(set, path)] of every shape a meteoroid may get, in draw order."""
-        from .shapes import shape_sets
+        from meteorot_ros.shape_library.sets import shape_sets
         available = shape_sets(self.shapes_directory)
         chosen = list(self.shape_sets) or sorted(available)
         unknown = [s for s in chosen if s not in available]
@@ -169,8 +169,8 @@ class CampaignConfig:
         d["shapes"] = {"sets": list(self.shape_sets)}
         shapes = self.shape_paths() if shapes is None else shapes
         d["shape_library"] = [[s, p.name, _file_digest(p)] for s, p in shapes]
-        from .drag import TABLE_VERSION
-        from .dynamics import KERNEL_VERSION
+        from meteorot_ros.physics.drag import TABLE_VERSION
+        from meteorot_ros.physics.dynamics import KERNEL_VERSION
         d["kernel"] = {"dynamics": KERNEL_VERSION, "direction_table": TABLE_VERSION}
         return json.loads(json.dumps(d))
 
@@ -209,9 +209,9 @@ def _list(source, where, value):
 def parse_config(raw: dict, source: str = "<campaign>", base_dir: Path | None = None
                  ) -> CampaignConfig:
     """Validate a campaign mapping (as read from YAML); ValueError naming a bad value."""
-    from .comet import Comet
-    from .drag import INTERACTIONS
-    from .ejection import IntegratorSettings
+    from meteorot_ros.physics.comet import Comet
+    from meteorot_ros.physics.drag import INTERACTIONS
+    from meteorot_ros.physics.ejection import IntegratorSettings
 
     if not isinstance(raw, dict):
         raise ValueError(f"{source}: a campaign file must be a mapping, got {type(raw).__name__}")
@@ -394,7 +394,7 @@ def meteoroid_seed_sequence(seed: int, configuration: int, index: int) -> np.ran
 def draw_meteoroid(seed: int, configuration: int, index: int, n_shapes: int,
                    sampler) -> MeteoroidDraw:
     """Shape index, attitude and release of meteoroid `index` of `configuration`."""
-    from .ejection import random_attitude
+    from meteorot_ros.physics.ejection import random_attitude
     sequence = meteoroid_seed_sequence(seed, configuration, index)
     rng = np.random.default_rng(sequence)
     shape_index = int(rng.integers(n_shapes))
@@ -422,13 +422,13 @@ class WorkerContext:
     def body(self, shape_index: int, size: float):
         key = (shape_index, size)
         if key not in self._bodies:
-            from .body import load_body
+            from meteorot_ros.physics.body import load_body
             shape_set, path = self.shapes[shape_index]
             self._bodies[key] = load_body(path, size, self.config.density, shape_set=shape_set)
         return self._bodies[key]
 
     def table(self, body):
-        from .drag import DirectionTable
+        from meteorot_ros.physics.drag import DirectionTable
         key = (body.content_hash, self.config.shadowing, self.settings.table_resolution)
         if key not in self._tables:
             self._tables[key] = DirectionTable.for_body(
@@ -438,7 +438,7 @@ class WorkerContext:
 
     def simulate(self, configuration: int, index: int) -> dict:
         """Meteoroid (configuration, index) end to end -> its results row."""
-        from .ejection import Release, eject
+        from meteorot_ros.physics.ejection import Release, eject
         conf = self.configurations[configuration]
         draw = draw_meteoroid(self.config.seed, configuration, index, len(self.shapes),
                               self.samplers[conf.gas])
@@ -509,7 +509,7 @@ class Batch:
 
 
 def result_columns() -> list[str]:
-    from .final_state import FinalState
+    from meteorot_ros.physics.final_state import FinalState
     return FinalState.field_names() + list(EXTRA_COLUMNS)
 
 

@@ -1,4 +1,4 @@
-"""meteorot_ros.core.bag: rosbag2 MCAP bags, checked with independent readers.
+"""meteorot_ros.bags.bag: rosbag2 MCAP bags, checked with independent readers.
 
 Messages are real ROS 2 messages serialized by rclpy (no rclpy.init, no DDS);
 the bags are read back with `rosbags` (folder and bare .mcap),
@@ -32,8 +32,8 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker
 
-from meteorot_ros.core import bag
-from meteorot_ros.core import message_definitions as md
+from meteorot_ros.bags import bag
+from meteorot_ros.bags import message_definitions as md
 
 REPO = Path(__file__).resolve().parents[2]
 T0 = 1_700_000_000_000_000_000
@@ -586,7 +586,7 @@ def test_install_signal_close_closes_and_chains(tmp_path):
 CHILD = textwrap.dedent("""
     import pickle, sys, time, signal
     sys.path.insert(0, {repo!r})
-    from meteorot_ros.core import bag
+    from meteorot_ros.bags import bag
     folder, mode, payload = sys.argv[1], sys.argv[2], sys.argv[3]
     items = pickle.load(open(payload, "rb"))
     writer = bag.BagWriter(folder, chunk_size=2048, flush_interval_s=None)
@@ -709,7 +709,8 @@ def test_bag_modules_never_import_rclpy():
                     raise ImportError("rclpy is blocked")
         sys.meta_path.insert(0, Block())
         sys.path.insert(0, %r)
-        from meteorot_ros.core import bag, message_definitions
+        from meteorot_ros.bags import bag
+        from meteorot_ros.bags import message_definitions
         import tempfile, os
         folder = os.path.join(tempfile.mkdtemp(), "b")
         with bag.BagWriter(folder) as w:

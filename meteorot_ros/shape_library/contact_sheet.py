@@ -74,7 +74,7 @@ def render_contact_sheet(sets: dict, out_file, *, title: str = "", dpi: int = 11
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    from .body import body_from_mesh
+    from meteorot_ros.physics.body import body_from_mesh
 
     out_file = Path(out_file)
     rows = len(sets)

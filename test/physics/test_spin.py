@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from meteorot_ros.core import dynamics
-from meteorot_ros.core.ejection import IntegratorSettings
-from meteorot_ros.core.final_state import RotationMode
-from meteorot_ros.core.spin import classify, mean_tumbling_angle, spin_state
+from meteorot_ros.physics import dynamics
+from meteorot_ros.physics.ejection import IntegratorSettings
+from meteorot_ros.physics.final_state import RotationMode
+from meteorot_ros.physics.spin import classify, mean_tumbling_angle, spin_state
 
 INERTIA = np.array([1.0, 2.0, 3.0])
 

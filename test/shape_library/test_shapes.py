@@ -12,9 +12,9 @@ import trimesh
 
 from meteorot_ros import resources
 from meteorot_ros.cli import shapes as shapes_cli
-from meteorot_ros.core import shape_generator as gen
-from meteorot_ros.core import shapes
-from meteorot_ros.core.body import MeshError, body_from_mesh, load_body, read_mesh, validate_mesh
+from meteorot_ros.shape_library import generator as gen
+from meteorot_ros.shape_library import sets as shapes
+from meteorot_ros.physics.body import MeshError, body_from_mesh, load_body, read_mesh, validate_mesh
 
 LIBRARY = resources.shapes_directory()
 

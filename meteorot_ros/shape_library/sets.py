@@ -36,7 +36,7 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from .. import resources
-from .body import MESH_SUFFIXES, Body, MeshError, body_from_mesh, read_mesh, validate_mesh
+from meteorot_ros.physics.body import MESH_SUFFIXES, Body, MeshError, body_from_mesh, read_mesh, validate_mesh
 
 LIBRARY_SETS = ("fragments", "gravel", "clay")   # the shipped sets, in display order
 MANIFEST_NAME = "manifest.json"
@@ -255,14 +255,14 @@ def shape_statistics(mesh: trimesh.Trimesh) -> ShapeStatistics:
 
 
 def flow_directions(count: int = ASYMMETRY_DIRECTIONS) -> np.ndarray:
-    from .drag import fibonacci_directions
+    from meteorot_ros.physics.drag import fibonacci_directions
     return fibonacci_directions(count)
 
 
 def asymmetry(body: Body, interaction: str, shadowing: bool = True,
               directions: int | np.ndarray = ASYMMETRY_DIRECTIONS) -> float:
     """Mean over flow directions of |M| / (|F| D), with the core's facet sum."""
-    from .drag import facet_sum
+    from meteorot_ros.physics.drag import facet_sum
     if np.ndim(directions) == 0:
         directions = flow_directions(int(directions))
     ratios = []
@@ -340,7 +340,7 @@ def build_manifest(records, *, seed: int, directions: int, descriptions: dict) -
                       "shapes": [r["name"] for r in records if r["set"] == name]}
     return {
         "format": 1,
-        "generator": "meteorot_ros.core.shape_generator",
+        "generator": "meteorot_ros.shape_library.generator",
         "seed": int(seed),
         "units": "cm",
         "asymmetry": {"definition": "mean over flow directions of |M| / (|F| D)",

@@ -23,7 +23,7 @@ construction. Fragments start from a convex polytope, which is embedded, and
 the chip scoops move vertices along rays from a centre outside the body
 onto a sphere lying inside it. The final linear map (principal axes and
 target axis ratios) has a positive determinant, so it keeps all of that.
-`meteorot_ros.core.shapes.self_intersections` checks every output anyway.
+`meteorot_ros.shape_library.sets.self_intersections` checks every output anyway.
 
 Coordinates are written in centimetres (volumes 0.5-17 cm^3 like the scans);
 `body.load_body` rescales every shape to its equal-volume diameter D anyway.
@@ -41,7 +41,7 @@ import numpy as np
 import trimesh
 from scipy.spatial import ConvexHull, HalfspaceIntersection
 
-from . import shapes as _shapes
+from . import sets as _shapes
 
 SET_NAMES = _shapes.LIBRARY_SETS  # fragments, gravel, clay
 SHAPES_PER_SET = 12

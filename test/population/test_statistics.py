@@ -7,8 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from meteorot_ros.core.final_state import FinalState
-from meteorot_ros.core import statistics as st
+from meteorot_ros.physics.final_state import FinalState
+from meteorot_ros.population import statistics as st
 
 
 def make_state(**overrides) -> FinalState:
@@ -233,7 +233,7 @@ def test_fit_on_synthetic_population():
 
 # -- plots ---------------------------------------------------------------------------------
 def test_plots_render(tmp_path):
-    from meteorot_ros.core import plots
+    from meteorot_ros.population import plots
     states = synthetic_population(n=60)
     frame = pd.DataFrame([s.as_row() for s in states])
     summaries = st.summarize_all(frame, n_bootstrap=30)

@@ -21,10 +21,10 @@ import pytest
 import yaml
 from scipy import stats
 
-from meteorot_ros.core import campaign as cp
-from meteorot_ros.core.comet import ENCKE
-from meteorot_ros.core.gas import gas_model
-from meteorot_ros.core.orbit import KeplerOrbit, ReleaseSampler
+from meteorot_ros.population import campaign as cp
+from meteorot_ros.physics.comet import ENCKE
+from meteorot_ros.physics.gas import gas_model
+from meteorot_ros.population.orbit import KeplerOrbit, ReleaseSampler
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG_DIR = REPO / "config"
@@ -32,7 +32,7 @@ CONFIG_DIR = REPO / "config"
 
 @pytest.fixture(scope="session")
 def library(tmp_path_factory):
-    from meteorot_ros.core.reference_bodies import perturbed_icosphere_mesh
+    from meteorot_ros.shape_library.reference_bodies import perturbed_icosphere_mesh
     root = tmp_path_factory.mktemp("shapes")
     for k, name in enumerate(("clay", "fragments", "gravel")):
         (root / name).mkdir()
@@ -137,7 +137,7 @@ def test_meteoroid_draws_are_seeded_per_meteoroid():
     draws = [cp.draw_meteoroid(1, 0, i, 36, sampler) for i in range(3600)]
     counts = np.bincount([d.shape_index for d in draws], minlength=36)
     assert stats.chisquare(counts).pvalue > 1e-3
-    from meteorot_ros.core.orbit import energy_balance_cdf
+    from meteorot_ros.population.orbit import energy_balance_cdf
     r = [d.r_au for d in draws]
     assert stats.kstest(r, lambda x: energy_balance_cdf(x, sampler.orbit, 3.0)).pvalue > 1e-3
 
@@ -208,7 +208,7 @@ def test_resume_after_sigkill_equals_uninterrupted_run(serial_run, small_raw, tm
     config_file = tmp_path / "small.yaml"
     config_file.write_text(yaml.safe_dump(small_raw))
     script = textwrap.dedent(f"""
-        from meteorot_ros.core.campaign import load_config, run_campaign
+        from meteorot_ros.population.campaign import load_config, run_campaign
         if __name__ == "__main__":
             run_campaign(load_config({str(config_file)!r}), {str(target)!r}, batch_size=1,
                          workers={workers}, progress=False)
@@ -335,7 +335,7 @@ def test_report_regenerates_and_compares_with_a_reference(serial_run, small_raw,
 
 
 def test_format_value_error_hand_computed():
-    from meteorot_ros.core.report import format_value_error
+    from meteorot_ros.population.report import format_value_error
     assert format_value_error(12.345, 0.123) == "12.35 ± 0.12"
     assert format_value_error(1234.5, 56.0) == "1234 ± 56" or \
         format_value_error(1234.5, 56.0) == "1235 ± 56"

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from meteorot_ros.core.body import MeshError, body_from_mesh, load_body
-from meteorot_ros.core.reference_bodies import box_mesh, perturbed_icosphere_mesh
+from meteorot_ros.physics.body import MeshError, body_from_mesh, load_body
+from meteorot_ros.shape_library.reference_bodies import box_mesh, perturbed_icosphere_mesh
 
 
 def test_rescaled_to_equal_volume_and_principal_frame():

@@ -54,7 +54,7 @@ from mcap.records import Channel, Chunk, Header, Message, Metadata, Schema
 from mcap.stream_reader import breakup_chunk
 from mcap.writer import CompressionType, IndexType, Writer
 
-from meteorot_ros.core import message_definitions as msgdefs
+from meteorot_ros.bags import message_definitions as msgdefs
 
 __all__ = [
     "BAG_VERSION",

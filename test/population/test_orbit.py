@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from meteorot_ros.core.comet import ENCKE, Comet
-from meteorot_ros.core.gas import GAS_MODEL_NAMES, gas_model
-from meteorot_ros.core.orbit import (SECONDS_PER_YEAR, KeplerOrbit, ReleaseSampler,
+from meteorot_ros.physics.comet import ENCKE, Comet
+from meteorot_ros.physics.gas import GAS_MODEL_NAMES, gas_model
+from meteorot_ros.population.orbit import (SECONDS_PER_YEAR, KeplerOrbit, ReleaseSampler,
                                      energy_balance_cdf, release_distance_cdf)
 
 ENCKE_ORBIT = KeplerOrbit.of(ENCKE)

@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from meteorot_ros.core import analytic
-from meteorot_ros.core.body import body_from_mesh
-from meteorot_ros.core.comet import ENCKE, Comet
-from meteorot_ros.core.drag import DirectionTable, cube_map_directions
-from meteorot_ros.core.ejection import (IntegratorSettings, Release, eject, random_attitude)
-from meteorot_ros.core.final_state import FinalState, Outcome
-from meteorot_ros.core.gas import ConstantSpeedGas, TabulatedGas, gas_model
-from meteorot_ros.core.reference_bodies import perturbed_icosphere_mesh, sphere_mesh
+from meteorot_ros.physics import analytic
+from meteorot_ros.physics.body import body_from_mesh
+from meteorot_ros.physics.comet import ENCKE, Comet
+from meteorot_ros.physics.drag import DirectionTable, cube_map_directions
+from meteorot_ros.physics.ejection import (IntegratorSettings, Release, eject, random_attitude)
+from meteorot_ros.physics.final_state import FinalState, Outcome
+from meteorot_ros.physics.gas import ConstantSpeedGas, TabulatedGas, gas_model
+from meteorot_ros.shape_library.reference_bodies import perturbed_icosphere_mesh, sphere_mesh
 
 SPHERE_MESH = sphere_mesh(subdivisions=4)
 

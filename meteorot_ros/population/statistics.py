@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .final_state import FinalState, Outcome, RotationMode
+from meteorot_ros.physics.final_state import FinalState, Outcome, RotationMode
 
 QUANTILES = (0.02275, 0.5, 0.97725)       # -2 sigma, median, +2 sigma
 DEFAULT_BOOTSTRAP = 1000
@@ -112,7 +112,7 @@ def long_axis_fraction(modes) -> float:
 
 def asymmetry_parameter(size, median_f, median_v):
     """xi = (pi/5) D median(f) / median(v_ej); the analytic model's definition."""
-    from .analytic import asymmetry_from_medians
+    from meteorot_ros.physics.analytic import asymmetry_from_medians
     return asymmetry_from_medians(size, median_f, median_v)
 
 

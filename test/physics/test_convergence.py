@@ -24,13 +24,13 @@ import math
 import numpy as np
 import pytest
 
-from meteorot_ros.core.body import load_body
-from meteorot_ros.core.comet import ENCKE
-from meteorot_ros.core.drag import DirectionTable
-from meteorot_ros.core.ejection import IntegratorSettings, Release, eject, random_attitude
-from meteorot_ros.core.gas import gas_model
-from meteorot_ros.core.shapes import shape_sets
-from meteorot_ros.core.statistics import bootstrap_error
+from meteorot_ros.physics.body import load_body
+from meteorot_ros.physics.comet import ENCKE
+from meteorot_ros.physics.drag import DirectionTable
+from meteorot_ros.physics.ejection import IntegratorSettings, Release, eject, random_attitude
+from meteorot_ros.physics.gas import gas_model
+from meteorot_ros.shape_library.sets import shape_sets
+from meteorot_ros.population.statistics import bootstrap_error
 
 POPULATION = 96
 

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from meteorot_ros.core import dynamics
-from meteorot_ros.core.comet import ENCKE
-from meteorot_ros.core.gas import GAS_MODEL_NAMES, gas_model
+from meteorot_ros.physics import dynamics
+from meteorot_ros.physics.comet import ENCKE
+from meteorot_ros.physics.gas import GAS_MODEL_NAMES, gas_model
 
 
 def test_production_flux_energy_balance():

@@ -1,1 +1,0 @@
-"""ROS-free physics core of meteorot_ros (never imports rclpy)."""

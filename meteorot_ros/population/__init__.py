@@ -1,0 +1,11 @@
+"""Populations: many ejections and what they add up to.
+
+Release points on the comet's orbit (`orbit`), Monte Carlo campaigns with
+their configuration, seeds, executors and checkpointed results (`campaign`),
+the population statistics of physics spec section 9 (`statistics`), the
+figures (`plots`) and a campaign's tables and fits (`report`).
+
+May import: `meteorot_ros.physics`, `meteorot_ros.shape_library`,
+`meteorot_ros.resources`, numpy, scipy, pandas/pyarrow, dask, matplotlib.
+Never `meteorot_ros.bags`, `meteorot_ros.ros` or rclpy.
+"""
