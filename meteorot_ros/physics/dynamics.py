@@ -23,8 +23,8 @@ rho_gas u^2, with u = v_gas(z) - v.e; the gas profile is the gas model's
 tabulated v_gas(x) and ln(rho/Phi)(x) on a grid uniform in sqrt(ln x).
 
 The integrator is the Dormand-Prince 8(5,3) embedded Runge-Kutta pair
-(Hairer, Norsett & Wanner), whose tableau is taken from scipy at import, with
-scipy's error norm and step-size control, compiled with numba. It works in
+(Hairer, Norsett & Wanner), its tableau written out in `dop853_tableau`, with
+the error norm and step-size control, compiled with numba. It works in
 segments so that the caller can take trajectory samples at fixed simulation
 times without storing the integrator's own (much denser) steps.
 """
@@ -36,17 +36,19 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from scipy.integrate._ivp import dop853_coefficients as _dop853
 
+from . import dop853_tableau as _dop853
 from .drag import table_lookup
 
 # Dormand-Prince 8(5,3): 12 stages, FSAL row appended for the error estimate
 N_STAGES = _dop853.N_STAGES
-RK_A = np.ascontiguousarray(_dop853.A[:N_STAGES, :N_STAGES])
-RK_B = np.ascontiguousarray(_dop853.B)
-RK_C = np.ascontiguousarray(_dop853.C[:N_STAGES])
-RK_E3 = np.ascontiguousarray(_dop853.E3)
-RK_E5 = np.ascontiguousarray(_dop853.E5)
+RK_A = np.zeros((N_STAGES, N_STAGES))
+for _i, _row in enumerate(_dop853.A):
+    RK_A[_i, :len(_row)] = _row
+RK_B = np.array(_dop853.B)
+RK_C = np.array(_dop853.C)
+RK_E3 = np.array(_dop853.E3)
+RK_E5 = np.array(_dop853.E5)
 
 STATE_SIZE = 17
 DYNAMIC_SIZE = 13       # r, v, q, w: the components the error norm controls
