@@ -38,4 +38,4 @@ bench: $(STAMP)
 
 clean:
 	rm -rf build install log out .pytest_cache
-	find meteorot_ros -name '*.nbi' -delete -o -name '*.nbc' -delete   # numba caches (not dependency-aware)
+	find meteorot_ros -name '*.nbi' -delete -o -name '*.nbc' -delete   # numba's caches (kept fresh by physics/kernel_cache.py; this removes them)

@@ -2,10 +2,15 @@
 
 A validated rigid body (`body`), the comet (`comet`), the gas ejection models
 (`gas`), the gas-surface interaction and its direction tables (`drag`), the
-equations of motion and the compiled integrator (`dynamics`), the final spin
-state (`spin`, `final_state`), one meteoroid end to end (`ejection`) and the
-closed-form estimator (`analytic`).
+equations of motion and the compiled integrator (`dynamics`, with its
+tableau in `dop853_tableau` and its on-disk cache kept fresh by
+`kernel_cache`), the final spin state (`spin`, `final_state`), one meteoroid
+end to end (`ejection`) and the closed-form estimator (`analytic`).
 
 May import: numpy, scipy, numba, trimesh/embreex and the standard library.
 Never imports another sub-package of meteorot_ros, and never rclpy.
 """
+
+from . import kernel_cache as _kernel_cache
+
+_kernel_cache.ensure_fresh()
