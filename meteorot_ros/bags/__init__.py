@@ -1,8 +1,20 @@
 """Bags: rosbag2-compatible MCAP files, written and read without ROS.
 
-The ROS 2 message definitions, their CDR encoding and type hashes
-(`message_definitions`) and the bag itself (`bag`): writer, reader,
-metadata.yaml and recovery of a bag that was cut short.
+One idea per module, imported from the module itself (nothing is
+re-exported here):
+
+    message_definitions  ROS 2 message definitions, CDR layout, type hashes
+    conventions          rosbag2's constants (version, profile, file names)
+    errors               BagError, BagClosedError
+    records              BagMessage, TopicInfo, BagInfo
+    qos                  offered QoS profiles as rosbag2 YAML
+    metadata             metadata.yaml: build, write atomically, read
+    mcap_file            one rosbag2-profile MCAP file being written
+    writer               BagWriter
+    signals              install_signal_close (close on SIGINT/SIGTERM)
+    scan                 reading one MCAP file, complete or cut short
+    reader               read_bag, bag_info, bag_topics, mcap_files
+    repair               repair_bag (a bag whose recorder died)
 
 May import: the standard library, mcap, pyyaml. Never another sub-package
 of meteorot_ros, and never rclpy: a bag can be read where ROS is not installed.

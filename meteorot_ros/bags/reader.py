@@ -1,0 +1,104 @@
+"""The bag reader: messages and summaries of a bag folder or a bare .mcap.
+
+``read_bag(path)`` yields ``BagMessage`` records in file order (the
+recorder's arrival order), from complete bags and from files whose recorder
+died (it stops after the last complete chunk); ``bag_info(path)`` and
+``bag_topics(path)`` summarise a bag; ``mcap_files(path)`` lists its files.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+
+from mcap.records import Channel, Message, Schema
+
+from meteorot_ros.bags.conventions import MAX_TIME_NS, METADATA_FILE
+from meteorot_ros.bags.errors import BagError
+from meteorot_ros.bags.metadata import read_metadata
+from meteorot_ros.bags.records import BagInfo, BagMessage, TopicInfo
+from meteorot_ros.bags.scan import Scan, check_profile, fast_summary, schema_name, summarise
+
+__all__ = ["bag_info", "bag_topics", "mcap_files", "read_bag"]
+
+
+def mcap_files(path: str | os.PathLike) -> tuple[Path, ...]:
+    """The .mcap files of a bag: the file itself, or a folder's files (those
+    metadata.yaml lists when it lists existing ones, else every *.mcap)."""
+    path = Path(path)
+    if path.is_file():
+        return (path,)
+    if not path.is_dir():
+        raise BagError(f"bag {str(path)!r} does not exist")
+    if (path / METADATA_FILE).is_file():
+        try:
+            listed = read_metadata(path).get("relative_file_paths") or []
+            files = tuple(path / Path(str(p)).name for p in listed)
+            if files and all(f.is_file() for f in files):
+                return files
+        except BagError:
+            pass
+    files = tuple(sorted(p for p in path.glob("*.mcap") if p.is_file()))
+    if not files:
+        raise BagError(f"bag folder {str(path)!r} holds no .mcap file")
+    return files
+
+
+def read_bag(path: str | os.PathLike, *, topics: Iterable[str] | None = None
+             ) -> Iterator[BagMessage]:
+    """Every message of a bag folder or .mcap file, in file order.
+
+    Works on complete bags and on files whose recorder died (it stops after
+    the last complete chunk).  ``topics`` limits it to those topics."""
+    wanted = None if topics is None else set(topics)
+    for file in mcap_files(path):
+        scan = Scan(file)
+        schemas: dict[int, Schema] = {}
+        channels: dict[int, tuple[str, str]] = {}
+        for record in scan.records():
+            if isinstance(record, Message):
+                chan = channels.get(record.channel_id)
+                if chan is None or (wanted is not None and chan[0] not in wanted):
+                    continue
+                yield BagMessage(topic=chan[0], msgtype=chan[1], data=bytes(record.data),
+                                 log_time_ns=record.log_time,
+                                 publish_time_ns=record.publish_time,
+                                 sequence=record.sequence)
+            elif isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                channels[record.id] = (record.topic, schema_name(schemas, record))
+        check_profile(scan)
+
+
+def bag_info(path: str | os.PathLike) -> BagInfo:
+    """Topics, counts, times and state of a bag folder or .mcap file, from
+    the files themselves (the summary of complete files, else a scan)."""
+    files = mcap_files(path)
+    topics: dict[str, TopicInfo] = {}
+    start, end, count, complete, lost = MAX_TIME_NS, 0, 0, True, 0
+    for file in files:
+        summary = fast_summary(file) or summarise(file)
+        complete &= summary.complete
+        lost += summary.lost_bytes
+        count += summary.count
+        if summary.count:
+            start, end = min(start, summary.start), max(end, summary.end)
+        for cid, chan in sorted(summary.channels.items()):
+            n = summary.counts.get(cid, 0)
+            old = topics.get(chan.topic)
+            topics[chan.topic] = TopicInfo(
+                name=chan.topic, msgtype=schema_name(summary.schemas, chan),
+                message_count=n + (old.message_count if old else 0),
+                offered_qos_profiles=chan.metadata.get("offered_qos_profiles", ""),
+                type_hash=chan.metadata.get("topic_type_hash", ""))
+    if not count:
+        start = end = 0
+    return BagInfo(path=Path(path), files=files, topics=topics, message_count=count,
+                   start_time_ns=start, end_time_ns=end, complete=complete, lost_bytes=lost)
+
+
+def bag_topics(path: str | os.PathLike) -> dict[str, tuple[str, int]]:
+    """topic -> (msgtype, message count) of a bag folder or .mcap file."""
+    return {name: (t.msgtype, t.message_count) for name, t in bag_info(path).topics.items()}
