@@ -414,7 +414,7 @@ def _report(out: Path, params: dict, status: int, elapsed: float, *, plots: bool
     summary_path = out / "summary.json"
     print(f"meteorot run: {'finished' if status == 0 else 'stopped'} after {elapsed:.1f} s")
     if bag.exists():
-        from meteorot_ros.bags.bag import bag_info
+        from meteorot_ros.bags.reader import bag_info
         try:
             info = bag_info(bag)
             counts = ", ".join(f"{t} {i.message_count}" for t, i in sorted(info.topics.items()))

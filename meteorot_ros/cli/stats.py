@@ -29,7 +29,7 @@ def register(subparsers):
 
 def bag_statistics(bag, *, n_bootstrap=None, seed: int = 0):
     """(summaries {label: dict}, final states, markers) of a bag."""
-    from meteorot_ros.bags.bag import BagError
+    from meteorot_ros.bags.errors import BagError
     from meteorot_ros.ros.statistics_node import final_states_from_bag, summarize
     path = Path(bag)
     if not path.exists():
@@ -46,7 +46,7 @@ def bag_statistics(bag, *, n_bootstrap=None, seed: int = 0):
 def recorded_bootstrap(bag) -> int:
     """n_bootstrap of the last summary the recorder wrote into the bag (else 1000)."""
     from rclpy.serialization import deserialize_message
-    from meteorot_ros.bags.bag import read_bag
+    from meteorot_ros.bags.reader import read_bag
     from meteorot_ros.ros import conversions as conv
     n = 1000
     for record in read_bag(bag, topics=[conv.TOPIC_SUMMARY]):

@@ -20,7 +20,7 @@ import numpy as np
 def load_view_data(bag):
     """{meteoroid id: {"markers": [(t, Marker)], "path": (N, 3) positions}}."""
     from rclpy.serialization import deserialize_message
-    from meteorot_ros.bags.bag import read_bag
+    from meteorot_ros.bags.reader import read_bag
     from meteorot_ros.ros import conversions as conv
     data = {}
     for record in read_bag(bag, topics=[conv.TOPIC_MARKER, conv.TOPIC_ODOMETRY]):

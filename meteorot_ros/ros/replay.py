@@ -36,7 +36,7 @@ class BagPlayer(Node):
     def __init__(self, bag, *, rate: float = 1.0, topics=None, clock: bool = True,
                  node_name: str = "meteorot_replay", **kwargs):
         super().__init__(node_name, **kwargs)
-        from meteorot_ros.bags.bag import bag_info
+        from meteorot_ros.bags.reader import bag_info
         if not rate > 0.0:
             raise ValueError(f"--rate must be positive, got {rate!r}")
         self.bag = bag
@@ -72,7 +72,7 @@ class BagPlayer(Node):
 
     def play(self, stop: threading.Event | None = None) -> dict:
         """Publish the bag once, in recorded order and timing; the counts per topic."""
-        from meteorot_ros.bags.bag import read_bag
+        from meteorot_ros.bags.reader import read_bag
         stop = stop or threading.Event()
         start_wall = None
         first_log = None

@@ -129,7 +129,7 @@ class StatisticsNode(Node):
         self._bag_topics = set()
         bag_path = values["bag_path"]
         if bag_path:
-            from meteorot_ros.bags.bag import BagWriter
+            from meteorot_ros.bags.writer import BagWriter
             self._writer = BagWriter(bag_path)
         self.summary_pub = self.create_publisher(
             conv.DiagnosticArray, conv.TOPIC_SUMMARY, qos_mod.summary_qos())
@@ -169,7 +169,7 @@ class StatisticsNode(Node):
             profiles = profiles or [qos_mod.publisher_qos(topic)]
         if not type_hash.startswith("RIHS01_"):
             type_hash = message_definitions.type_hash(msgtype)
-        from meteorot_ros.bags.bag import qos_profiles_yaml
+        from meteorot_ros.bags.qos import qos_profiles_yaml
         self._writer.add_topic(topic, msgtype, qos_profiles_yaml(profiles), type_hash)
         self._bag_topics.add(topic)
 
@@ -301,7 +301,7 @@ def final_states_from_bag(path):
     A bag whose recorder died still yields the final states of its complete
     chunks.
     """
-    from meteorot_ros.bags.bag import read_bag
+    from meteorot_ros.bags.reader import read_bag
     states, markers = {}, {}
     for record in read_bag(path, topics=[conv.TOPIC_FINAL_STATE]):
         msg = deserialize_message(record.data, conv.DiagnosticArray)
