@@ -31,7 +31,7 @@ def main():
                              env=env, stdout=logs["statistics"], stderr=subprocess.STDOUT)
     sim = subprocess.Popen(_node_command("meteorot_ros.ros.simulator_node", params),
                            env=env, stdout=logs["simulator"], stderr=subprocess.STDOUT)
-    from meteorot_ros.bags.bag import read_bag
+    from meteorot_ros.bags.reader import read_bag
     deadline = time.monotonic() + 120
     final_states = 0
     while time.monotonic() < deadline and stats.poll() is None:

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from ros_helpers import DATA, TEST_COUNT, TEST_SEED, TEST_SETTINGS, load_summary, same
-from meteorot_ros.bags.bag import bag_info, read_bag
+from meteorot_ros.bags.reader import bag_info, read_bag
 from meteorot_ros.ros import conversions as conv
 
 GOLDEN = DATA / "golden_pipeline.json"

@@ -10,7 +10,8 @@ import pytest
 
 from ros_helpers import HERE, TEST_SETTINGS, run_isolated
 from meteorot_ros.cli.run import merged_parameters, write_param_file, _parse_sets
-from meteorot_ros.bags.bag import bag_info, read_bag, repair_bag
+from meteorot_ros.bags.reader import bag_info, read_bag
+from meteorot_ros.bags.repair import repair_bag
 from meteorot_ros.ros import conversions as conv
 
 

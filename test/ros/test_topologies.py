@@ -7,7 +7,7 @@ import json
 
 from ros_helpers import TEST_COUNT, load_summary, meteorot_run, same
 
-from meteorot_ros.bags.bag import bag_info
+from meteorot_ros.bags.reader import bag_info
 from meteorot_ros.ros.statistics_node import final_states_from_bag
 
 
