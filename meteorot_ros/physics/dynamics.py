@@ -349,6 +349,35 @@ def project_first_integrals(y, inertia):
 
 
 @njit(cache=True)
+def _locate_crossing(y, f0, h_step, z_new, outer_radius, K, y_new, y_try, scratch, A, B, C,
+                     table, column, size, mass, inertia, mu, nucleus_radius,
+                     production_flux, u_max, speed, log_density):
+    """The step length from the accepted state y at which z reaches
+    `outer_radius` (secant iteration, to 1e-11 relative); y_try holds the
+    state there. `y_new` is the full step's state, at z_new >= outer_radius."""
+    n = y.shape[0]
+    z_old = math.sqrt(y[0] ** 2 + y[1] ** 2 + y[2] ** 2)
+    h_lo, z_lo = 0.0, z_old
+    h_hi, z_hi = h_step, z_new
+    for j in range(n):
+        y_try[j] = y_new[j]
+    h_cross = h_step
+    for _ in range(30):
+        h_cross = h_lo + (outer_radius - z_lo) * (h_hi - h_lo) / (z_hi - z_lo)
+        _rk_step(y, f0, h_cross, K, y_try, scratch, A, B, C,
+                 table, column, size, mass, inertia, mu, nucleus_radius,
+                 production_flux, u_max, speed, log_density)
+        z_try = math.sqrt(y_try[0] ** 2 + y_try[1] ** 2 + y_try[2] ** 2)
+        if abs(z_try - outer_radius) <= 1e-11 * outer_radius:
+            break
+        if z_try < outer_radius:
+            h_lo, z_lo = h_cross, z_try
+        else:
+            h_hi, z_hi = h_cross, z_try
+    return h_cross
+
+
+@njit(cache=True)
 def integrate_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, outer_radius,
                       lifted_off, atol, rtol, A, B, C, E3, E5,
                       table, column, size, mass, inertia, mu, nucleus_radius,
@@ -402,25 +431,10 @@ def integrate_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, o
         factor = 10.0 if err == 0.0 else min(10.0, 0.9 * err ** (-1.0 / 8.0))
         z_new = math.sqrt(y_new[0] ** 2 + y_new[1] ** 2 + y_new[2] ** 2)
         if z_new >= outer_radius:
-            # locate the crossing: secant on the step length from the accepted state
-            z_old = math.sqrt(y[0] ** 2 + y[1] ** 2 + y[2] ** 2)
-            h_lo, z_lo = 0.0, z_old
-            h_hi, z_hi = h_step, z_new
-            for j in range(n):
-                y_try[j] = y_new[j]
-            h_cross = h_step
-            for _ in range(30):
-                h_cross = h_lo + (outer_radius - z_lo) * (h_hi - h_lo) / (z_hi - z_lo)
-                _rk_step(y, f0, h_cross, K, y_try, scratch, A, B, C,
-                         table, column, size, mass, inertia, mu, nucleus_radius,
-                         production_flux, u_max, speed, log_density)
-                z_try = math.sqrt(y_try[0] ** 2 + y_try[1] ** 2 + y_try[2] ** 2)
-                if abs(z_try - outer_radius) <= 1e-11 * outer_radius:
-                    break
-                if z_try < outer_radius:
-                    h_lo, z_lo = h_cross, z_try
-                else:
-                    h_hi, z_hi = h_cross, z_try
+            h_cross = _locate_crossing(y, f0, h_step, z_new, outer_radius, K, y_new, y_try,
+                                       scratch, A, B, C, table, column, size, mass, inertia,
+                                       mu, nucleus_radius, production_flux, u_max, speed,
+                                       log_density)
             for j in range(n):
                 y[j] = y_try[j]
             project_first_integrals(y, inertia)
