@@ -39,6 +39,7 @@ from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker
 
 from meteorot_ros.physics.final_state import FinalState, Outcome
+from meteorot_ros.physics.spin import rotate
 
 COMET_FRAME = "comet"
 METEOROID_FRAME_PREFIX = "meteoroid_"
@@ -257,18 +258,9 @@ def population_complete_from_msg(msg: DiagnosticArray) -> PopulationComplete:
 
 # --- trajectory samples --------------------------------------------------------
 
-def _rotate(q_xyzw, v):
-    """Rotate body vector v into the comet frame with unit quaternion q."""
-    x, y, z, w = q_xyzw
-    u = np.array([x, y, z], dtype=float)
-    v = np.asarray(v, dtype=float)
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
-
-
 def _rotate_inverse(q_xyzw, v):
     x, y, z, w = q_xyzw
-    return _rotate((-x, -y, -z, w), v)
+    return rotate((-x, -y, -z, w), v)
 
 
 def _vector3(v) -> Vector3:
@@ -302,7 +294,7 @@ def odometry_velocity_comet(msg: Odometry) -> np.ndarray:
     """The comet-frame velocity of an Odometry (inverse of the body rotation)."""
     q = msg.pose.pose.orientation
     v = msg.twist.twist.linear
-    return _rotate((q.x, q.y, q.z, q.w), (v.x, v.y, v.z))
+    return rotate((q.x, q.y, q.z, q.w), (v.x, v.y, v.z))
 
 
 def sample_to_wrench(sample, meteoroid_id: int, time_offset: float = 0.0) -> WrenchStamped:
@@ -396,7 +388,7 @@ def marker_triangles(msg: Marker) -> np.ndarray:
     q = msg.pose.orientation
     pos = msg.pose.position
     scale = np.array([msg.scale.x, msg.scale.y, msg.scale.z])
-    world = np.array([_rotate((q.x, q.y, q.z, q.w), p * scale) for p in pts])
+    world = np.array([rotate((q.x, q.y, q.z, q.w), p * scale) for p in pts])
     world += np.array([pos.x, pos.y, pos.z])
     return world.reshape(-1, 3, 3)
 

@@ -32,7 +32,9 @@ def test_run_completes_and_reports(pipeline_run):
     out, result = pipeline_run
     assert "bag:" in result.stdout and "summary:" in result.stdout, result.stdout
     assert (out / "bag" / "metadata.yaml").is_file()
-    assert f"{4 * 1 + 0} meteoroids" in result.stdout or "meteoroids" in result.stdout
+    # the header names the population it simulates; the end line says it finished
+    assert f"meteorot run: {TEST_COUNT} meteoroids (" in result.stdout, result.stdout
+    assert "meteorot run: finished after" in result.stdout, result.stdout
 
 
 def test_every_stream_crosses_between_the_processes(pipeline_run):
