@@ -107,14 +107,22 @@ def principal_frame(mesh: trimesh.Trimesh):
     moments, axes = np.linalg.eigh(0.5 * (tensor + tensor.T))
     order = np.argsort(moments)
     moments, axes = moments[order], axes[:, order]
-    # fix each axis's sign deterministically (largest component positive) ...
+    return np.asarray(props["center_mass"], dtype=float), moments, orient_axes(axes)
+
+
+def orient_axes(axes: np.ndarray) -> np.ndarray:
+    """Fix the signs of eigenvector columns `axes` deterministically, in place.
+
+    Each column gets its largest component positive, then the third column
+    is flipped if needed so that the frame is right-handed (det > 0).
+    Returns `axes`.
+    """
     for k in range(3):
         if axes[np.argmax(np.abs(axes[:, k])), k] < 0.0:
             axes[:, k] = -axes[:, k]
-    # ... then make the frame right-handed
     if np.linalg.det(axes) < 0.0:
         axes[:, 2] = -axes[:, 2]
-    return np.asarray(props["center_mass"], dtype=float), moments, axes
+    return axes
 
 
 def body_from_mesh(mesh: trimesh.Trimesh, size: float, density: float = 1600.0, *,

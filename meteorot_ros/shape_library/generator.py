@@ -27,11 +27,12 @@ target axis ratios) has a positive determinant, so it keeps all of that.
 
 Coordinates are written in centimetres (volumes 0.5-17 cm^3 like the scans);
 `body.load_body` rescales every shape to its equal-volume diameter D anyway.
+The deterministic mesh operations (geodesic sphere, hull, bisection, PLY)
+are in `meteorot_ros.shape_library.meshes`.
 """
 
 from __future__ import annotations
 
-import heapq
 import json
 import math
 from dataclasses import dataclass
@@ -39,9 +40,12 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
-from scipy.spatial import ConvexHull, HalfspaceIntersection
+from scipy.spatial import HalfspaceIntersection
+
+from meteorot_ros.physics.body import orient_axes
 
 from . import sets as _shapes
+from .meshes import bisect_to, convex_mesh, geodesic_sphere, ply_bytes, unit, vertex_normals
 
 SET_NAMES = _shapes.LIBRARY_SETS  # fragments, gravel, clay
 SHAPES_PER_SET = 12
@@ -91,49 +95,8 @@ class GeneratedShape:
 # --------------------------------------------------------------------------
 # building blocks
 
-def geodesic_sphere(frequency: int):
-    """Unit geodesic sphere: the icosahedron with each face cut into
-    frequency^2 triangles, projected onto the sphere (20 f^2 facets).
-
-    Vertices are keyed by their exact integer barycentric weights on the
-    icosahedron's vertices, so shared edges are shared exactly.
-    """
-    ico = trimesh.creation.icosahedron()
-    base = np.asarray(ico.vertices, dtype=float)
-    index: dict[tuple, int] = {}
-    points: list[np.ndarray] = []
-
-    def vertex(weights):
-        key = tuple(sorted((v, w) for v, w in weights if w > 0))
-        found = index.get(key)
-        if found is None:
-            point = sum(w * base[v] for v, w in key)
-            found = index[key] = len(points)
-            points.append(point / np.linalg.norm(point))
-        return found
-
-    faces = []
-    n = int(frequency)
-    for a, b, c in np.asarray(ico.faces):
-        grid = {}
-        for i in range(n + 1):
-            for j in range(n + 1 - i):
-                grid[i, j] = vertex(((a, n - i - j), (b, i), (c, j)))
-        for i in range(n):
-            for j in range(n - i):
-                faces.append((grid[i, j], grid[i + 1, j], grid[i, j + 1]))
-                if i + j <= n - 2:
-                    faces.append((grid[i + 1, j], grid[i + 1, j + 1], grid[i, j + 1]))
-    return np.array(points), np.array(faces, dtype=np.int64)
-
-
-def _unit(vectors):
-    vectors = np.asarray(vectors, dtype=float)
-    return vectors / np.linalg.norm(vectors, axis=-1, keepdims=True)
-
-
 def _random_directions(rng, count):
-    return _unit(rng.standard_normal((count, 3)))
+    return unit(rng.standard_normal((count, 3)))
 
 
 class _Waves:
@@ -194,12 +157,7 @@ def _fit_to_target(vertices, faces, b_over_a, c_over_a, volume_cm3):
     volume, centre, moments = _second_moments(vertices, faces)
     eigenvalues, axes = np.linalg.eigh(0.5 * (moments + moments.T))
     order = np.argsort(eigenvalues)[::-1]  # x: largest second moment (long axis)
-    eigenvalues, axes = eigenvalues[order], axes[:, order]
-    for k in range(3):
-        if axes[np.argmax(np.abs(axes[:, k])), k] < 0.0:
-            axes[:, k] = -axes[:, k]
-    if np.linalg.det(axes) < 0.0:
-        axes[:, 2] = -axes[:, 2]
+    eigenvalues, axes = eigenvalues[order], orient_axes(axes[:, order])
     semi = np.sqrt(eigenvalues)
     target = np.array([1.0, b_over_a, c_over_a])
     local = (vertices - centre) @ axes
@@ -232,7 +190,7 @@ def _gravel_radius(rng, directions):
 def _arc_distance(directions, start, tangent, length):
     """Angular distance from each direction to a great-circle arc, and the
     position along it in [0, 1] (clipped)."""
-    normal = _unit(np.cross(start, tangent))
+    normal = unit(np.cross(start, tangent))
     tangent = np.cross(normal, start)
     out_of_plane = np.arcsin(np.clip(directions @ normal, -1.0, 1.0))
     angle = np.arctan2(directions @ tangent, directions @ start)
@@ -260,7 +218,7 @@ def _clay_radius(rng, directions):
     # open cracks: narrow grooves along great-circle arcs, deepest mid-way
     for _ in range(int(rng.integers(1, 3))):
         start = _random_directions(rng, 1)[0]
-        tangent = _unit(np.cross(start, _random_directions(rng, 1)[0]))
+        tangent = unit(np.cross(start, _random_directions(rng, 1)[0]))
         length = rng.uniform(0.8, 1.6)
         distance, along = _arc_distance(directions, start, tangent, length)
         profile = np.sin(np.pi * np.clip(along, 0.0, 1.0)) ** 0.5
@@ -300,84 +258,6 @@ def _merge_close(points, tolerance):
     return np.array(kept)
 
 
-def _convex_mesh(points):
-    hull = ConvexHull(points)
-    faces = np.array(hull.simplices, dtype=np.int64)
-    centre = points[hull.vertices].mean(axis=0)
-    tri = points[faces]
-    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    flip = np.einsum("ij,ij->i", normal, tri[:, 0] - centre) < 0.0
-    faces[flip] = faces[flip][:, ::-1]
-    used, faces = np.unique(faces, return_inverse=True)
-    return points[used].copy(), faces.reshape(-1, 3)
-
-
-def _bisect_to(vertices, faces, target_faces):
-    """Split the longest edge of the mesh until it has `target_faces` facets.
-
-    The globally longest edge is the longest edge of both its triangles
-    (Rivara bisection): triangles keep bounded angles, each new vertex lies
-    on its edge (so on the face planes), and the mesh stays conforming.
-    """
-    points = [np.asarray(v, dtype=float) for v in vertices]
-    tris = [list(map(int, f)) for f in faces]
-    edge_faces: dict[tuple, list] = {}
-    heap = []
-
-    def add_edge(a, b, face):
-        key = (a, b) if a < b else (b, a)
-        owners = edge_faces.setdefault(key, [])
-        owners.append(face)
-        if len(owners) == 1:
-            length = float(np.sum((points[a] - points[b]) ** 2))
-            heapq.heappush(heap, (-length, key))
-
-    for f, (a, b, c) in enumerate(tris):
-        add_edge(a, b, f)
-        add_edge(b, c, f)
-        add_edge(c, a, f)
-
-    def drop_edge(a, b, face):
-        key = (a, b) if a < b else (b, a)
-        edge_faces[key].remove(face)
-
-    while len(tris) < target_faces:
-        _, key = heapq.heappop(heap)
-        owners = edge_faces.get(key)
-        if not owners:
-            continue
-        a, b = key
-        m = len(points)
-        points.append(0.5 * (points[a] + points[b]))
-        del edge_faces[key]
-        for face in list(owners):
-            tri = tris[face]
-            k = tri.index(a)
-            if tri[(k + 1) % 3] == b:
-                p, q, c = a, b, tri[(k + 2) % 3]
-            else:
-                p, q, c = b, a, tri[(k + 1) % 3]
-            new = len(tris)
-            drop_edge(q, c, face)
-            tris[face] = [p, m, c]
-            tris.append([m, q, c])
-            add_edge(p, m, face)
-            add_edge(m, c, face)
-            add_edge(m, q, new)
-            add_edge(q, c, new)
-            add_edge(c, m, new)
-    return np.array(points), np.array(tris, dtype=np.int64)
-
-
-def _vertex_normals(vertices, faces):
-    tri = vertices[faces]
-    weighted = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    normals = np.zeros_like(vertices)
-    for k in range(3):
-        np.add.at(normals, faces[:, k], weighted)
-    return _unit(normals)
-
-
 def _chip(rng, vertices, faces):
     """Carve a conchoidal scar: push the vertices inside a sphere whose centre
     lies outside the body along rays from that centre onto the sphere.
@@ -395,7 +275,7 @@ def _chip(rng, vertices, faces):
     inside = distance < radius
     if inside.sum() < 30:
         return None
-    normals = _vertex_normals(vertices, faces)
+    normals = vertex_normals(vertices, faces)
     if np.any(np.einsum("ij,ij->i", normals[inside], offset[inside])
               > -0.2 * distance[inside]):
         return None
@@ -406,9 +286,9 @@ def _chip(rng, vertices, faces):
 
 def _fragment_mesh(rng, index):
     points = _cut_block(rng)
-    vertices, faces = _convex_mesh(points)
+    vertices, faces = convex_mesh(points)
     target = 2 * int(rng.integers(2500, 3500))
-    vertices, faces = _bisect_to(vertices, faces, target)
+    vertices, faces = bisect_to(vertices, faces, target)
     chips = 0 if index % 3 else int(rng.integers(1, 3))  # 4 of 12 are chips
     made = 0
     for _ in range(500):
@@ -426,7 +306,7 @@ def _fragment_mesh(rng, index):
 def _roughen(rng, vertices, faces, amplitude, wavelength):
     """Fine roughness along the vertex normals (two octaves)."""
     size = float(np.ptp(vertices, axis=0).max())
-    normals = _vertex_normals(vertices, faces)
+    normals = vertex_normals(vertices, faces)
     points = vertices / size
     field = (_Waves(rng, 2 * np.pi / wavelength)(points)
              + 0.5 * _Waves(rng, np.pi / wavelength)(points))
@@ -485,23 +365,6 @@ def generate_shape(shape_set: str, index: int, seed: int = DEFAULT_SEED) -> Gene
                 and np.all(mesh.area_faces > 0) and _shapes.self_intersections(mesh) == 0):
             return GeneratedShape(shape_set, f"{shape_set}_{index + 1:02d}", vertices, faces)
     raise RuntimeError(f"{shape_set} shape {index}: no valid mesh in {_MAX_ATTEMPTS} attempts")
-
-
-def ply_bytes(vertices, faces, comment: str = "") -> bytes:
-    """A binary little-endian PLY: float32 vertices, uchar/int32 faces."""
-    vertices = np.ascontiguousarray(vertices, dtype="<f4")
-    faces = np.asarray(faces)
-    header = ["ply", "format binary_little_endian 1.0"]
-    if comment:
-        header.append(f"comment {comment}")
-    header += [f"element vertex {len(vertices)}", "property float x",
-               "property float y", "property float z",
-               f"element face {len(faces)}",
-               "property list uchar int vertex_indices", "end_header"]
-    record = np.zeros(len(faces), dtype=[("n", "u1"), ("v", "<i4", (3,))])
-    record["n"] = 3
-    record["v"] = faces
-    return ("\n".join(header) + "\n").encode("ascii") + vertices.tobytes() + record.tobytes()
 
 
 def write_library(out_dir, seed: int = DEFAULT_SEED, *, directions: int = 300,

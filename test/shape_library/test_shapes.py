@@ -154,7 +154,7 @@ def test_geodesic_sphere_is_a_closed_outward_sphere():
 
 def test_bisection_keeps_a_polytope_exact_and_conforming():
     box = trimesh.creation.box([2.0, 1.0, 0.5])
-    vertices, faces = gen._bisect_to(np.asarray(box.vertices), np.asarray(box.faces), 1000)
+    vertices, faces = gen.bisect_to(np.asarray(box.vertices), np.asarray(box.faces), 1000)
     mesh = trimesh.Trimesh(vertices, faces, process=False)
     assert len(faces) == 1000
     assert mesh.is_watertight and mesh.is_winding_consistent
