@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import os
 import sys
-import threading
 import time
 
 
@@ -45,37 +44,37 @@ def replay_command(args) -> int:
         claim = dds.claim_domain_id()
         domain = claim.domain_id
     dds.apply_to_current_process(domain)
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
+    from meteorot_ros.ros import runtime
     from meteorot_ros.ros.replay import BagPlayer
-    from meteorot_ros.ros.statistics_node import install_stop_signals
-    rclpy.init(args=["meteorot_replay"], signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    install_stop_signals(stop)
-    player = None
     try:
-        player = BagPlayer(args.bag, rate=args.rate, topics=args.topics,
-                           clock=not args.no_clock)
-        info = player.info
-        print(f"meteorot replay: {args.bag}: {info.message_count} messages over "
-              f"{info.duration_ns * 1e-9:.1f} s, at rate {args.rate:g} "
-              f"(ROS_DOMAIN_ID {domain}, discovery LOCALHOST)", flush=True)
-        if args.wait_for_subscribers > 0 and not player.wait_for_subscribers(
-                args.wait_for_subscribers, 30.0):
-            print("meteorot replay: not every topic has its subscribers; playing anyway",
-                  file=sys.stderr)
-        started = time.monotonic()
-        counts = player.play(stop)
-        played = time.monotonic() - started
-        player.wait_for_acks(10.0)
-        print(f"meteorot replay: published {sum(counts.values())} messages in "
-              f"{played:.2f} s: "
-              + ", ".join(f"{t} {n}" for t, n in sorted(counts.items())))
-        return 0 if not stop.is_set() else 130
+        with runtime.session(["meteorot_replay"]) as stop:
+            player = None
+            try:
+                player = BagPlayer(args.bag, rate=args.rate, topics=args.topics,
+                                   clock=not args.no_clock)
+                return _play(player, args, domain, stop)
+            finally:
+                if player is not None:
+                    player.destroy_node()
     finally:
-        if player is not None:
-            player.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
         if claim is not None:
             claim.release()
+
+
+def _play(player, args, domain, stop) -> int:
+    info = player.info
+    print(f"meteorot replay: {args.bag}: {info.message_count} messages over "
+          f"{info.duration_ns * 1e-9:.1f} s, at rate {args.rate:g} "
+          f"(ROS_DOMAIN_ID {domain}, discovery LOCALHOST)", flush=True)
+    if args.wait_for_subscribers > 0 and not player.wait_for_subscribers(
+            args.wait_for_subscribers, 30.0):
+        print("meteorot replay: not every topic has its subscribers; playing anyway",
+              file=sys.stderr)
+    started = time.monotonic()
+    counts = player.play(stop)
+    played = time.monotonic() - started
+    player.wait_for_acks(10.0)
+    print(f"meteorot replay: published {sum(counts.values())} messages in "
+          f"{played:.2f} s: "
+          + ", ".join(f"{t} {n}" for t, n in sorted(counts.items())))
+    return 0 if not stop.is_set() else 130

@@ -260,6 +260,7 @@ def _node_command(module: str, param_file: Path, extra=()):
 
 
 def _run_processes(param_file, params, args, env, out: Path) -> int:
+    from meteorot_ros.ros import runtime
     sim = params["simulator"]
     count = int(sim.get("count", 0))
     ranges = shard_ranges(int(sim.get("first_index", 0)), count, args.shards)
@@ -285,10 +286,8 @@ def _run_processes(param_file, params, args, env, out: Path) -> int:
             if k > 0:
                 extra += ["-p", "publish_clock:=false"]
         start(name, _node_command("meteorot_ros.ros.simulator_node", param_file, extra))
-        tail = threading.Thread(target=_tail, args=(out / f"{name}.log", progress, stop_tail),
-                                daemon=True)
-        tail.start()
-        tails.append(tail)
+        tails.append(runtime.start_worker(_tail, out / f"{name}.log", progress, stop_tail,
+                                          name=f"tail {name}"))
 
     interrupted = False
     deadline = time.monotonic() + args.timeout if args.timeout > 0 else None
@@ -351,60 +350,56 @@ def _run_composed(param_file, params, args, env) -> int:
     """Both nodes in this process, one multi-threaded executor."""
     from meteorot_ros.ros import dds
     dds.apply_to_current_process(int(env["ROS_DOMAIN_ID"]))
-    import rclpy
     from rclpy.executors import MultiThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
+    from meteorot_ros.ros import runtime
     from meteorot_ros.ros.simulator_node import SimulatorNode
-    from meteorot_ros.ros.statistics_node import StatisticsNode, install_stop_signals
+    from meteorot_ros.ros.statistics_node import StatisticsNode
     if args.shards != 1:
         raise CommandError("--composed runs one simulator (use --shards without --composed)")
-    rclpy.init(args=["meteorot", "--ros-args", "--params-file", str(param_file)],
-               signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    install_stop_signals(stop)
-    statistics = simulator = None
     progress = _Progress(int(params["simulator"].get("count", 0)), args.quiet)
-    try:
-        statistics = StatisticsNode()
-        simulator = SimulatorNode()
-        executor = MultiThreadedExecutor(num_threads=2)
-        executor.add_node(statistics)
-        executor.add_node(simulator)
-        worker = threading.Thread(target=_simulate, args=(simulator, stop), daemon=True)
-        worker.start()
-        seen = 0
-        deadline = time.monotonic() + args.timeout if args.timeout > 0 else None
-        while not stop.is_set() and not statistics.complete.is_set():
-            executor.spin_once(timeout_sec=0.1)
-            done, _ = simulator.progress
-            while seen < done:
-                seen += 1
-                progress.record("done")
-            if simulator.done.is_set() and simulator.error is not None:
-                print(f"\nmeteorot run: simulator failed: {simulator.error}", file=sys.stderr)
-                break
-            if deadline is not None and time.monotonic() > deadline:
-                print(f"\nmeteorot run: --timeout {args.timeout} s reached", file=sys.stderr)
-                break
-        progress.finish()
-        stop.set()
-        worker.join(timeout=30)
-        return 0 if statistics.complete.is_set() else 1
-    finally:
-        if statistics is not None:
-            statistics.close_bag()
-            statistics.destroy_node()
-        if simulator is not None:
-            simulator.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    with runtime.session(["meteorot", "--ros-args", "--params-file", str(param_file)]) \
+            as stop:
+        statistics = simulator = None
+        try:
+            statistics = StatisticsNode()
+            simulator = SimulatorNode()
+            executor = MultiThreadedExecutor(num_threads=2)
+            executor.add_node(statistics)
+            executor.add_node(simulator)
+            worker = runtime.start_worker(simulator.run_population, stop, name="population",
+                                          quiet=True)
+            seen = 0
+            deadline = time.monotonic() + args.timeout if args.timeout > 0 else None
 
+            def finished() -> bool:
+                nonlocal seen
+                done, _ = simulator.progress
+                while seen < done:
+                    seen += 1
+                    progress.record("done")
+                if statistics.complete.is_set():
+                    return True
+                if simulator.done.is_set() and simulator.error is not None:
+                    print(f"\nmeteorot run: simulator failed: {simulator.error}",
+                          file=sys.stderr)
+                    return True
+                if deadline is not None and time.monotonic() > deadline:
+                    print(f"\nmeteorot run: --timeout {args.timeout} s reached",
+                          file=sys.stderr)
+                    return True
+                return False
 
-def _simulate(node, stop):
-    try:
-        node.run_population(stop)
-    except BaseException:
-        pass
+            runtime.spin(executor, stop, until=finished)
+            progress.finish()
+            stop.set()
+            worker.join(timeout=30)
+            return 0 if statistics.complete.is_set() else 1
+        finally:
+            if statistics is not None:
+                statistics.close_bag()
+                statistics.destroy_node()
+            if simulator is not None:
+                simulator.destroy_node()
 
 
 # --- the report ----------------------------------------------------------------------

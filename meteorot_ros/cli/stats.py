@@ -3,7 +3,7 @@
 Reads the final-state messages of a recorded bag (a rosbag2 folder or a bare
 .mcap, complete or cut short by a killed recorder), decodes them with the
 same conversions as the live statistics node and computes the same summary
-(`statistics_node.summarize`, i.e. `core.statistics`), so the numbers equal
+(`population.summaries.summarize`), so the numbers equal
 the live ones. No ROS graph is needed.
 """
 
@@ -30,7 +30,8 @@ def register(subparsers):
 def bag_statistics(bag, *, n_bootstrap=None, seed: int = 0):
     """(summaries {label: dict}, final states, markers) of a bag."""
     from meteorot_ros.bags.bag import BagError
-    from meteorot_ros.ros.statistics_node import final_states_from_bag, summarize
+    from meteorot_ros.population.summaries import summarize
+    from meteorot_ros.ros.bag_states import final_states_from_bag, recorded_bootstrap
     path = Path(bag)
     if not path.exists():
         raise ValueError(f"bag {bag}: no such file or folder")
@@ -41,21 +42,6 @@ def bag_statistics(bag, *, n_bootstrap=None, seed: int = 0):
     if n_bootstrap is None:
         n_bootstrap = recorded_bootstrap(path)
     return summarize(states, n_bootstrap=n_bootstrap, seed=seed), states, markers
-
-
-def recorded_bootstrap(bag) -> int:
-    """n_bootstrap of the last summary the recorder wrote into the bag (else 1000)."""
-    from rclpy.serialization import deserialize_message
-    from meteorot_ros.bags.bag import read_bag
-    from meteorot_ros.ros import conversions as conv
-    n = 1000
-    for record in read_bag(bag, topics=[conv.TOPIC_SUMMARY]):
-        summaries, _ = conv.summary_from_msg(deserialize_message(record.data,
-                                                                 conv.DiagnosticArray))
-        for values in summaries.values():
-            if "n_bootstrap" in values:
-                n = int(values["n_bootstrap"])
-    return n
 
 
 def _fmt(value, err=None) -> str:
@@ -107,7 +93,7 @@ def render_plots(bag, out_dir, *, n_bootstrap=None, seed: int = 0) -> list:
     import pandas as pd
     from meteorot_ros.population import plots
     from meteorot_ros.population import statistics
-    from meteorot_ros.ros.statistics_node import final_states_from_bag
+    from meteorot_ros.ros.bag_states import final_states_from_bag, recorded_bootstrap
     states, _ = final_states_from_bag(bag)
     if not states:
         return []
@@ -128,7 +114,7 @@ def stats_command(args) -> int:
           f"{f' of {announced} announced by {len(markers)} simulator(s)' if markers else ''}")
     print(format_summaries(summaries))
     if args.json:
-        from meteorot_ros.ros.statistics_node import write_summary_file
+        from meteorot_ros.population.summaries import write_summary_file
         write_summary_file(args.json, summaries, meteoroids=len(states))
         print(f"summary: {args.json}")
     if args.plots:

@@ -3,6 +3,7 @@
 Release points on the comet's orbit (`orbit`), Monte Carlo campaigns with
 their configuration, seeds, executors and checkpointed results (`campaign`),
 the population statistics of physics spec section 9 (`statistics`), the
+labelled summaries and summary.json of a population (`summaries`), the
 figures (`plots`) and a campaign's tables and fits (`report`).
 
 May import: `meteorot_ros.physics`, `meteorot_ros.shape_library`,

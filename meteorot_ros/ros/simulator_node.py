@@ -37,6 +37,7 @@ from rclpy._rclpy_pybind11 import RCLError
 
 from meteorot_ros.ros import conversions as conv
 from meteorot_ros.ros import qos as qos_mod
+from meteorot_ros.ros import runtime
 
 NODE_NAME = "simulator"
 
@@ -511,44 +512,17 @@ class SimulatorNode(Node):
 
 
 def main(args=None):
-    from rclpy.signals import SignalHandlerOptions
-    from meteorot_ros.ros.statistics_node import install_stop_signals
-    rclpy.init(args=args if args is not None else sys.argv,
-               signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    install_stop_signals(stop)
-    node = None
-    try:
-        try:
-            node = SimulatorNode()
-        except ValueError as exc:
-            print(f"simulator: error: {exc}", file=sys.stderr)
-            return 2
-        worker = threading.Thread(target=_run_quietly, args=(node, stop), daemon=True)
-        worker.start()
-        executor = rclpy.executors.SingleThreadedExecutor()
-        executor.add_node(node)
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-            if node.done.is_set() and node.params["exit_when_done"]:
-                break
+    def run(node, stop):
+        worker = runtime.start_worker(node.run_population, stop, name="population",
+                                      quiet=True)
+        runtime.spin(node, stop,
+                     until=lambda: node.done.is_set() and node.params["exit_when_done"])
         worker.join(timeout=5.0)
         if node.error is not None and not isinstance(node.error, InterruptedError):
-            print(f"simulator: error: {node.error}", file=sys.stderr)
+            print(f"{NODE_NAME}: error: {node.error}", file=sys.stderr)
             return 1
         return 0
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-
-
-def _run_quietly(node, stop):
-    try:
-        node.run_population(stop)
-    except BaseException:
-        pass
+    return runtime.node_main(NODE_NAME, SimulatorNode, run, args)
 
 
 if __name__ == "__main__":

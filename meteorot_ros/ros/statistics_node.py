@@ -4,7 +4,7 @@ It subscribes to every stream of the simulator(s) with raw (CDR) callbacks,
 writes each message unchanged into a rosbag2-layout MCAP bag
 (`meteorot_ros.bags.bag.BagWriter`), decodes the final states through
 `conversions`, keeps them per configuration and publishes the population
-statistics (`meteorot_ros.population.statistics`) on /meteorot/summary as results
+statistics (`meteorot_ros.population.summaries`) on /meteorot/summary as results
 arrive, plus a final one when the population is complete. Its own summaries
 are written into the bag too.
 
@@ -18,8 +18,6 @@ ends. SIGINT and SIGTERM close the bag cleanly too.
 
 from __future__ import annotations
 
-import json
-import signal
 import sys
 import threading
 import time
@@ -31,32 +29,12 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 
+from meteorot_ros.population.summaries import summarize, write_summary_file
 from meteorot_ros.ros import conversions as conv
 from meteorot_ros.ros import qos as qos_mod
+from meteorot_ros.ros import runtime
 
 NODE_NAME = "statistics"
-
-
-def configuration_label(summary) -> str:
-    """'M2002-050/diffuse/0.01': gas model / interaction / size [m]."""
-    return f"{summary.gas_model}/{summary.interaction}/{summary.size!r}"
-
-
-def summarize(final_states, *, n_bootstrap: int = 1000, seed: int = 0) -> dict:
-    """{configuration label: flat statistics} of a list of FinalStates.
-
-    The one entry point both the live node and `meteorot stats BAG` use;
-    the statistics themselves are `meteorot_ros.population.statistics`. States are
-    ordered by meteoroid id first, so that the result never depends on the
-    order in which messages arrived.
-    """
-    from meteorot_ros.population import statistics
-    states = sorted(final_states, key=lambda s: (s.meteoroid_id, s.seed))
-    if not states:
-        return {}
-    return {configuration_label(summary): summary.as_dict()
-            for summary in statistics.summarize_all(states, n_bootstrap=n_bootstrap,
-                                                    seed=seed)}
 
 
 def _descriptor(description, kind, *, read_only=True, int_range=None, float_range=None):
@@ -294,93 +272,19 @@ class StatisticsNode(Node):
             self.closed = True
 
 
-def final_states_from_bag(path):
-    """(final states, population_complete markers) recorded in a bag.
-
-    The same decoding as the live node (`conversions`), on the bag's bytes.
-    A bag whose recorder died still yields the final states of its complete
-    chunks.
-    """
-    from meteorot_ros.bags.bag import read_bag
-    states, markers = {}, {}
-    for record in read_bag(path, topics=[conv.TOPIC_FINAL_STATE]):
-        msg = deserialize_message(record.data, conv.DiagnosticArray)
-        if conv.is_population_complete(msg):
-            done = conv.population_complete_from_msg(msg)
-            markers[done.source] = done
-        else:
-            state = conv.final_state_from_msg(msg)
-            states[state.meteoroid_id] = state
-    return list(states.values()), markers
-
-
-def write_summary_file(path, summaries, **extra):
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    data = {"summaries": summaries, **extra}
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=True, default=_json_default,
-                              allow_nan=True))
-    tmp.replace(path)
-
-
-def _json_default(value):
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        return str(value)
-
-
-def run_node(node, stop: threading.Event, executor=None):
-    """Spin until the population is complete (if the node exits then) or stop."""
-    own = executor is None
-    if own:
-        executor = rclpy.executors.SingleThreadedExecutor()
-        executor.add_node(node)
-    try:
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-            if node.complete.is_set() and node.params["exit_when_complete"]:
-                break
-    finally:
-        if own:
-            executor.remove_node(node)
-
-
-def install_stop_signals(stop: threading.Event):
-    """SIGINT and SIGTERM set `stop` (the main loop then closes the bag)."""
-    def handler(signum, frame):
-        stop.set()
-    signal.signal(signal.SIGINT, handler)
-    signal.signal(signal.SIGTERM, handler)
-
-
 def main(args=None):
-    from rclpy.signals import SignalHandlerOptions
-    rclpy.init(args=args if args is not None else sys.argv,
-               signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    install_stop_signals(stop)
-    node = None
-    status = 0
-    try:
+    def run(node, stop):
         try:
-            node = StatisticsNode()
-        except ValueError as exc:
-            print(f"statistics: error: {exc}", file=sys.stderr)
-            return 2
-        run_node(node, stop)
-        if not node.complete.is_set():
-            node.get_logger().info("stopped before the population was complete; "
-                                   "closing the bag")
-            status = 0 if stop.is_set() else 1
-    finally:
-        if node is not None:
+            runtime.spin(node, stop, until=lambda: (node.complete.is_set()
+                                                    and node.params["exit_when_complete"]))
+            if not node.complete.is_set():
+                node.get_logger().info("stopped before the population was complete; "
+                                       "closing the bag")
+                return 0 if stop.is_set() else 1
+            return 0
+        finally:
             node.close_bag()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return status
+    return runtime.node_main(NODE_NAME, StatisticsNode, run, args)
 
 
 if __name__ == "__main__":

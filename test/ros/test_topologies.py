@@ -8,7 +8,7 @@ import json
 from ros_helpers import TEST_COUNT, load_summary, meteorot_run, same
 
 from meteorot_ros.bags.bag import bag_info
-from meteorot_ros.ros.statistics_node import final_states_from_bag
+from meteorot_ros.ros.bag_states import final_states_from_bag
 
 
 def _states(out):
