@@ -1,0 +1,74 @@
+"""`meteorot bench` and the benchmark module it runs.
+
+A benchmark is measured with the benchmark, never timed in a test; what is
+tested here is that it measures what it says: every ratio is the quotient
+of the figures it prints, costs are positive, the ejections really happened,
+the table errors are the ones the README documents, and bad options are
+refused before anything runs.
+"""
+
+import functools
+import json
+
+import pytest
+
+from meteorot_ros import benchmark, cli
+
+
+@pytest.fixture(scope="module")
+def small_result():
+    return benchmark.run_benchmark(count=2, sizes=(0.1,), distances=(1.0,), library_shapes=0)
+
+
+def test_ratios_are_quotients_of_the_measured_figures(small_result):
+    result = small_result
+    assert result["baseline_rhs_1e6_s"] > 0 and result["kernel_rhs_1e6_s"] > 0
+    (row,) = result["ejections"]
+    assert (row["size"], row["r_au"], row["count"]) == (0.1, 1.0, 2)
+    assert row["median_core_s"] > 0
+    assert row["ejections_per_core_s"] == pytest.approx(1.0 / row["median_core_s"])
+    assert row["median_over_baseline"] == pytest.approx(
+        row["median_core_s"] / result["baseline_rhs_1e6_s"])
+    assert row["outcomes"] == {"ejected": 2}
+    assert row["median_steps"] > 100
+    evaluation = result["evaluation"]
+    assert evaluation["direct_over_table"] == pytest.approx(
+        evaluation["direct_sum_s"] / evaluation["table_compiled_s"])
+    assert evaluation["direct_over_table"] > 10      # the table is the point of it
+
+
+def test_table_errors_are_the_documented_ones(small_result):
+    # README: torque RMS 0.15 % (diffuse) / 0.012 % (specular), force RMS < 0.01 %
+    diffuse, specular = small_result["table_error_diffuse"], small_result["table_error_specular"]
+    assert 0.0 < diffuse["torque_rms"] < 0.003
+    assert 0.0 < specular["torque_rms"] < 0.0005
+    assert diffuse["force_rms"] < 1e-4
+
+
+def test_format_names_every_row(small_result):
+    text = benchmark.format_benchmark(small_result)
+    assert "baseline: 1e6 yardstick rhs evaluations" in text
+    assert "direct/table =" in text
+    assert len([line for line in text.splitlines() if line.lstrip().startswith("0.1 ")]) == 1
+
+
+def test_cli_writes_the_json_it_prints(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(benchmark, "run_benchmark", functools.partial(
+        benchmark.run_benchmark, sizes=(0.1,), distances=(1.0,)))
+    out = tmp_path / "bench.json"
+    status = cli.main(["bench", "--count", "1", "--library-shapes", "0", "--out", str(out)])
+    assert status == 0
+    printed = capsys.readouterr()
+    data = json.loads(out.read_text())
+    assert [row["size"] for row in data["ejections"]] == [0.1]
+    assert f"{data['baseline_rhs_1e6_s']:.3f} core-s" in printed.out
+    assert "D=0.1 m r=1 AU attitude 0" in printed.err
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--count", "0"], "--count must be >= 1, got 0"),
+    (["--library-shapes", "13"], "--library-shapes must be in 0..12, got 13"),
+])
+def test_cli_refuses_bad_options(args, message, capsys):
+    assert cli.main(["bench", *args]) == 2
+    assert message in capsys.readouterr().err
