@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 
 from .comet import Comet
+from .drag import check_interaction
 from .gas import GasModel
 
 # force on a sphere per rho u^2 pi R^2 (physics spec section 5)
@@ -43,8 +44,7 @@ def gas_force_constant(size: float, comet: Comet, gas_model: GasModel, r_au: flo
     exact for M2002-type models when the meteoroid's speed is negligible
     against v_gas (u = v_gas), and with v_gas taken at the surface otherwise.
     """
-    if interaction not in SPHERE_DRAG_FACTOR:
-        raise ValueError(f"unknown interaction {interaction!r}")
+    check_interaction(interaction)
     _positive("size", size)
     gas_model.check_release_distance(r_au)
     rho_surface, v_surface = gas_model.state(comet.radius, r_au, comet)

@@ -9,6 +9,7 @@ segments), and analyses the final spin state.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -58,6 +59,24 @@ class IntegratorSettings:
                     hint = " (a string: in YAML write a number with a decimal point, e.g. 1.0e-6)"
                 raise ValueError(f"integrator setting {name} must be in ({low}, {high}], "
                                  f"got {value!r}{hint}")
+
+    @classmethod
+    def from_overrides(cls, overrides=None) -> "IntegratorSettings":
+        """The one validator of integrator settings: these overrides on the defaults.
+
+        ValueError naming an unknown setting or a bad value.
+        """
+        overrides = dict(overrides or {})
+        allowed = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(overrides) - set(allowed))
+        if unknown:
+            raise ValueError(f"unknown integrator setting {unknown[0]!r} "
+                             f"(allowed: {', '.join(allowed)})")
+        return cls(**overrides)
+
+    def resolved(self) -> dict:
+        """Every setting by name, defaults included (what changes a trajectory)."""
+        return dataclasses.asdict(self)
 
 
 @dataclass(frozen=True)

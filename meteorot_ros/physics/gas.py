@@ -216,6 +216,21 @@ class TabulatedGas(GasModel):
 GAS_MODEL_NAMES = ("M2002-050", "M2002-002", "J1995-100")
 
 
+def check_gas_model(name: str, overrides: dict | None = None) -> str:
+    """The one validator of a gas model choice: a known name, valid overridden constants.
+
+    ValueError naming the bad value; returns the name.
+    """
+    if name not in GAS_MODEL_NAMES:
+        raise ValueError(f"unknown gas model {name!r} (choose from {', '.join(GAS_MODEL_NAMES)})")
+    if overrides:
+        try:
+            gas_model(name, **overrides)
+        except TypeError as exc:
+            raise ValueError(f"gas model {name}: {exc}") from None
+    return name
+
+
 def gas_model(name: str, **overrides) -> GasModel:
     """The named model of the spec, with any constant overridden."""
     if name == "M2002-050":
