@@ -261,6 +261,73 @@ def _sorted_group_median(values, mask):
     return med[0] if one else med
 
 
+_POINT_NAMES = ("f_low", "f_median", "f_high", "v_median", "xi", "tumbling_median",
+                "l_flow_median", "energy_ratio_median", "stress_median", "lam_fraction",
+                "delta_f")
+
+
+def _point_statistics(size, set_names, fv, vv, tv, lv, ev, sv, setv, rot, lam) -> dict:
+    """All statistics of one (re)sample; arrays of shape (b, n) -> (b,).
+
+    The rows of fv must be sorted (see `_summarize_columns`): the per-set
+    medians are then taken in one pass (`_sorted_group_median`).
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        q = _quantiles(fv, QUANTILES)
+        vmed = _median(vv)
+        out = {
+            "f_low": q[0], "f_median": q[1], "f_high": q[2], "v_median": vmed,
+            "xi": asymmetry_parameter(size, q[1], vmed),
+            "tumbling_median": _median(tv),
+            "l_flow_median": _median(lv),
+            "energy_ratio_median": _median(ev),
+            "stress_median": _median(sv),
+        }
+        nrot = np.sum(rot, axis=-1)
+        out["lam_fraction"] = np.where(nrot > 0, np.sum(lam, axis=-1)
+                                       / np.where(nrot > 0, nrot, 1), np.nan)
+        finite = np.isfinite(fv)
+        per_set = [_sorted_group_median(fv, (setv == s) & finite) for s in set_names]
+        if per_set:
+            m = np.stack(per_set)
+            ok = np.all(np.isfinite(m) & (m > 0), axis=0) & (len(per_set) >= 2)
+            with np.errstate(all="ignore"):
+                out["delta_f"] = np.where(ok, (np.max(m, axis=0) / np.min(m, axis=0)
+                                               - 1.0) * 100.0, np.nan)
+        else:
+            out["delta_f"] = np.full(np.shape(q[1]), np.nan)
+        for s, m in zip(set_names, per_set):
+            out[f"set:{s}"] = m
+    return out
+
+
+def _estimates_and_errors(point, arrays, names, n_bootstrap: int, seed: int):
+    """(estimate, bootstrap error) of every statistic of `point` over `arrays`.
+
+    The arrays are sorted in f (the first): every row of a sorted index
+    resample is then sorted in f as `point` needs.
+    """
+    n = int(arrays[0].size)
+    est = {k: float(np.asarray(val)) for k, val in point(*arrays).items()}
+    boot = {k: [] for k in names}
+    rng = np.random.default_rng(seed)
+    if n_bootstrap > 1:
+        for b in _chunks(n_bootstrap, n):
+            idx = np.sort(rng.integers(0, n, size=(b, n)), axis=1)
+            for k, val in point(*(a[idx] for a in arrays)).items():
+                boot[k].append(np.asarray(val, dtype=float))
+    err = {}
+    for k in names:
+        if n_bootstrap > 1 and n > 1:   # one meteoroid: no spread to resample
+            s = np.concatenate(boot[k])
+            s = s[np.isfinite(s)]
+            err[k] = float(np.std(s, ddof=1)) if s.size > 1 else math.nan
+        else:
+            err[k] = math.nan
+    return est, err
+
+
 def _summarize_columns(key: ConfigurationKey, data: dict, n_bootstrap: int,
                        seed: int) -> ConfigurationSummary:
     outcome = np.asarray(data["outcome"], dtype=object).astype(str)
@@ -271,79 +338,24 @@ def _summarize_columns(key: ConfigurationKey, data: dict, n_bootstrap: int,
         return np.asarray(data[name], dtype=float)[ejected]
 
     f = col("spin_frequency")
-    v = col("ejection_velocity")
-    tumble = col("tumbling_angle")
-    lflow = col("l_flow_angle")
-    eratio = col("energy_ratio")
-    stress = col("tensile_stress")
     sets = np.asarray(data["shape_set"], dtype=object).astype(str)[ejected]
     modes = np.asarray(data["rotation_mode"], dtype=object).astype(str)[ejected]
     rotating = (modes != NO_ROTATION).astype(float)
     long_axis = np.isin(modes, LONG_AXIS_MODES).astype(float)
     set_names = sorted(set(sets.tolist()))      # the shape sets with ejected meteoroids
-
-    def point(fv, vv, tv, lv, ev, sv, setv, rot, lam):
-        """All statistics of one (re)sample; arrays of shape (b, n) -> (b,)."""
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            q = _quantiles(fv, QUANTILES)
-            vmed = _median(vv)
-            out = {
-                "f_low": q[0], "f_median": q[1], "f_high": q[2], "v_median": vmed,
-                "xi": asymmetry_parameter(key.size, q[1], vmed),
-                "tumbling_median": _median(tv),
-                "l_flow_median": _median(lv),
-                "energy_ratio_median": _median(ev),
-                "stress_median": _median(sv),
-            }
-            nrot = np.sum(rot, axis=-1)
-            out["lam_fraction"] = np.where(nrot > 0, np.sum(lam, axis=-1)
-                                           / np.where(nrot > 0, nrot, 1), np.nan)
-            per_set = []
-            finite = np.isfinite(fv)
-            for s in set_names:          # rows of fv are sorted (see below)
-                per_set.append(_sorted_group_median(fv, (setv == s) & finite))
-            if per_set:
-                m = np.stack(per_set)
-                ok = np.all(np.isfinite(m) & (m > 0), axis=0) & (len(per_set) >= 2)
-                with np.errstate(all="ignore"):
-                    out["delta_f"] = np.where(ok, (np.max(m, axis=0) / np.min(m, axis=0)
-                                                   - 1.0) * 100.0, np.nan)
-            else:
-                out["delta_f"] = np.full(np.shape(q[1]), np.nan)
-            for s, m in zip(set_names, per_set):
-                out[f"set:{s}"] = m
-        return out
-
-    n = int(f.size)
-    names = ["f_low", "f_median", "f_high", "v_median", "xi", "tumbling_median",
-             "l_flow_median", "energy_ratio_median", "stress_median", "lam_fraction",
-             "delta_f"] + [f"set:{s}" for s in set_names]
-    if n == 0:
+    names = list(_POINT_NAMES) + [f"set:{s}" for s in set_names]
+    if f.size == 0:
         est = {k: math.nan for k in names}
         err = {k: math.nan for k in names}
     else:
-        # order the meteoroids by f: every row of a sorted index resample is then
-        # sorted in f, which gives the per-set medians in one pass (_sorted_group_median)
         order = np.argsort(f, kind="stable")
-        arrays = tuple(a[order] for a in (f, v, tumble, lflow, eratio, stress, sets,
-                                          rotating, long_axis))
-        est = {k: float(np.asarray(val)) for k, val in point(*arrays).items()}
-        boot = {k: [] for k in names}
-        rng = np.random.default_rng(seed)
-        if n_bootstrap > 1:
-            for b in _chunks(n_bootstrap, n):
-                idx = np.sort(rng.integers(0, n, size=(b, n)), axis=1)
-                for k, val in point(*(a[idx] for a in arrays)).items():
-                    boot[k].append(np.asarray(val, dtype=float))
-        err = {}
-        for k in names:
-            if n_bootstrap > 1 and n > 1:   # one meteoroid: no spread to resample
-                s = np.concatenate(boot[k])
-                s = s[np.isfinite(s)]
-                err[k] = float(np.std(s, ddof=1)) if s.size > 1 else math.nan
-            else:
-                err[k] = math.nan
+        arrays = tuple(a[order] for a in (
+            f, col("ejection_velocity"), col("tumbling_angle"), col("l_flow_angle"),
+            col("energy_ratio"), col("tensile_stress"), sets, rotating, long_axis))
+
+        def point(*arrays):
+            return _point_statistics(key.size, set_names, *arrays)
+        est, err = _estimates_and_errors(point, arrays, names, n_bootstrap, seed)
     set_medians = tuple((s, est[f"set:{s}"], err[f"set:{s}"], int(np.sum(sets == s)))
                         for s in set_names)
     return ConfigurationSummary(
@@ -352,8 +364,8 @@ def _summarize_columns(key: ConfigurationKey, data: dict, n_bootstrap: int,
         n_fell_back=counts["fell_back"], n_no_liftoff=counts["no_liftoff"],
         n_step_limit=counts["step_limit"], n_time_limit=counts["time_limit"],
         n_failed=counts["failed"],
-        **{k: est[k] for k in names if not k.startswith("set:")},
-        **{f"{k}_err": err[k] for k in names if not k.startswith("set:")},
+        **{k: est[k] for k in _POINT_NAMES},
+        **{f"{k}_err": err[k] for k in _POINT_NAMES},
         set_medians=set_medians, n_bootstrap=int(n_bootstrap))
 
 

@@ -160,8 +160,10 @@ def test_summarize_inputs_agree_and_are_seeded():
     b = st.summarize(frame, n_bootstrap=100, seed=2)
     c = st.summarize([x.as_row() for x in states], n_bootstrap=100, seed=2)
     assert a == b == c
-    assert st.summarize(states, n_bootstrap=100, seed=3).f_median_err != a.f_median_err \
-        or a.f_median_err == 0.0
+    # four ejected meteoroids with f = 1, 2, 3, 4: a resample's median spreads over
+    # 1..4, so the bootstrap error is positive, and another seed draws other resamples
+    assert a.f_median_err > 0.1
+    assert st.summarize(states, n_bootstrap=100, seed=3).f_median_err != a.f_median_err
 
 
 def test_no_ejected_gives_nan_not_zero():
