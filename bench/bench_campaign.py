@@ -62,7 +62,10 @@ def main(argv=None) -> int:
     parser.add_argument("--json", default=None, help="also write the figures to this file")
     args = parser.parse_args(argv)
 
-    from meteorot_ros.population import campaign as cp
+    from meteorot_ros.population.campaign import run_campaign
+    from meteorot_ros.population.config_file import parse_config
+    from meteorot_ros.population.meteoroid import WorkerContext
+    from meteorot_ros.population.results_store import ResultsStore
 
     work = Path(tempfile.mkdtemp(prefix="bench_campaign_"))
     try:
@@ -75,23 +78,23 @@ def main(argv=None) -> int:
             "integrator": {"rtol": args.rtol}, "statistics": {"bootstrap": 0},
             "table_cache": str(work / "tables"),
         }
-        config = cp.parse_config(raw, "bench")
+        config = parse_config(raw, "bench")
         # warm-up: build (and cache on disk) the direction table of every shape
         t0 = time.perf_counter()
-        ctx = cp.WorkerContext(config)
+        ctx = WorkerContext(config)
         for k in range(len(ctx.shapes)):
             ctx.table(ctx.body(k, args.size))
         warm = time.perf_counter() - t0
-        cp.run_campaign(config, work / "jit", per_config=1, progress=False, report=False)
+        run_campaign(config, work / "jit", per_config=1, progress=False, report=False)
         print(f"warm-up: {len(ctx.shapes)} direction tables + JIT in {warm:.1f} s")
 
         def timed(label, **kwargs):
             out = work / label
             t = time.perf_counter()
-            run = cp.run_campaign(config, out, progress=False, report=False,
+            run = run_campaign(config, out, progress=False, report=False,
                                   batch_size=args.batch_size, **kwargs)
             elapsed = time.perf_counter() - t
-            frame = cp.ResultsStore(out).read()
+            frame = ResultsStore(out).read()
             print(f"{label:>12}: {run.simulated} meteoroids in {elapsed:7.2f} s "
                   f"({run.simulated / elapsed:.3f} /s; integration "
                   f"{frame['wall_time'].sum():.1f} s CPU)")
@@ -99,8 +102,8 @@ def main(argv=None) -> int:
 
         t_serial, serial = timed("serial")
         # W = 1 in a process pool: the same start-up (spawn, imports, tables) as W > 1
-        t_one, _, cpu_one = _timed_pool(cp, config, work / "one_process", args.batch_size, 1)
-        t_many, many, cpu_many = _timed_pool(cp, config, work / f"{args.workers}_processes",
+        t_one, _, cpu_one = _timed_pool(config, work / "one_process", args.batch_size, 1)
+        t_many, many, cpu_many = _timed_pool(config, work / f"{args.workers}_processes",
                                              args.batch_size, args.workers)
         identical = serial.equals(many)
         figures = {
@@ -130,17 +133,20 @@ def main(argv=None) -> int:
         shutil.rmtree(work, ignore_errors=True)
 
 
-def _timed_pool(cp, config, out, batch_size, workers):
+def _timed_pool(config, out, batch_size, workers):
+    from meteorot_ros.population.campaign import plan_batches
+    from meteorot_ros.population.executors import execute_processes
+    from meteorot_ros.population.results_store import ResultsStore
     import resource
     label = out.name
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
     # workers=1 would pick the serial executor: call the process executor directly
-    store = cp.ResultsStore(out)
-    batches = cp.plan_batches(config, config.per_config, {}, batch_size)
+    store = ResultsStore(out)
+    batches = plan_batches(config, config.per_config, {}, batch_size)
     store.write_manifest({"name": config.name, "fingerprint": config.fingerprint(),
                           "per_config": config.per_config, "config": config.as_dict()})
-    cp._execute_processes(config, batches, workers, store.write_batch)
+    execute_processes(config, batches, workers, store.write_batch)
     elapsed = time.perf_counter() - t
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)

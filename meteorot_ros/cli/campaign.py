@@ -48,7 +48,8 @@ def _resolve_config(name: str) -> Path:
 
 
 def run(args) -> int:
-    from meteorot_ros.population.campaign import load_config, run_campaign
+    from meteorot_ros.population.campaign import run_campaign
+    from meteorot_ros.population.config_file import load_config
 
     if args.batch_size is not None and args.batch_size < 1:
         raise ValueError(f"--batch-size must be >= 1, got {args.batch_size!r}")

@@ -26,7 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from . import statistics as st
-from .campaign import ResultsStore, config_from_dict
+from .config_file import config_from_dict
+from .results_store import ResultsStore
 
 SUMMARY_FILE = "summary.json"
 

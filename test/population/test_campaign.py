@@ -6,6 +6,7 @@ that each ejection costs a fraction of a second; the machinery under test
 (seeds, executors, part files, resume) is the same as for the full study.
 """
 
+import dataclasses
 import json
 import os
 import signal
@@ -21,7 +22,11 @@ import pytest
 import yaml
 from scipy import stats
 
-from meteorot_ros.population import campaign as cp
+from meteorot_ros.population.campaign import plan_batches, run_campaign
+from meteorot_ros.population.config import ID_STRIDE
+from meteorot_ros.population.config_file import config_from_dict, load_config, parse_config
+from meteorot_ros.population.meteoroid import draw_meteoroid
+from meteorot_ros.population.results_store import RESULTS_DIR, ResultsStore
 from meteorot_ros.physics.comet import ENCKE
 from meteorot_ros.physics.gas import gas_model
 from meteorot_ros.population.orbit import KeplerOrbit, ReleaseSampler
@@ -58,25 +63,26 @@ def small_raw(library, tmp_path_factory):
 @pytest.fixture(scope="session")
 def serial_run(small_raw, tmp_path_factory):
     out = tmp_path_factory.mktemp("serial")
-    run = cp.run_campaign(cp.parse_config(small_raw), out, progress=False)
+    run = run_campaign(parse_config(small_raw), out, progress=False)
     return out, run
 
 
 def _frame(out):
-    return cp.ResultsStore(out).read().drop(columns="wall_time")
+    return ResultsStore(out).read().drop(columns="wall_time")
 
 
 # -- configuration -------------------------------------------------------------
 @pytest.mark.parametrize("change, message", [
     ({"sizes": [0.01, -0.1]}, "sizes[1]: must be > 0.0, got -0.1"),
-    ({"interactions": ["specular", "rough"]}, "interactions[1]: must be one of"),
+    ({"interactions": ["specular", "rough"]},
+     "interactions[1]: unknown interaction 'rough' (choose from specular, diffuse)"),
     ({"gas_models": ["M2002-050", "X9"]}, "gas_models[1]: unknown gas model 'X9'"),
     ({"comet": {"radius": "big"}}, "comet.radius: must be a finite number, got 'big'"),
     ({"comet": {"perihelion_au": 3.0, "semi_major_axis_au": 2.0}}, "comet:"),
     ({"per_config": 0}, "per_config: must be > 0"),
     ({"seed": 1.5}, "seed: must be an integer"),
     ({"sizez": [1]}, "sizez: unknown key"),
-    ({"integrator": {"rtoll": 1e-6}}, "integrator.rtoll: unknown setting"),
+    ({"integrator": {"rtoll": 1e-6}}, "integrator: unknown integrator setting 'rtoll'"),
     ({"integrator": {"rtol": -1.0}}, "integrator: integrator setting rtol"),
     ({"integrator": {"rtol": "1e-6"}}, "in YAML write a number with a decimal point"),
     ({"meteoroid": {"density": 0}}, "meteoroid.density: must be > 0.0"),
@@ -87,7 +93,7 @@ def _frame(out):
 def test_config_validation_names_the_bad_value(small_raw, change, message):
     raw = {**small_raw, **change}
     with pytest.raises(ValueError) as info:
-        cp.parse_config(raw, "bad.yaml")
+        parse_config(raw, "bad.yaml")
     assert str(info.value).startswith("bad.yaml: ")
     assert message in str(info.value)
 
@@ -95,7 +101,7 @@ def test_config_validation_names_the_bad_value(small_raw, change, message):
 def test_presets_and_reference_study():
     names = {"table1", "encke", "encke_small_nucleus", "tempel_tuttle"}
     assert names <= {p.stem for p in CONFIG_DIR.glob("*.yaml")}
-    configs = {n: cp.load_config(CONFIG_DIR / f"{n}.yaml") for n in names}
+    configs = {n: load_config(CONFIG_DIR / f"{n}.yaml") for n in names}
     t1 = configs["table1"]
     assert len(t1.configurations()) == 18
     assert [c.gas.name for c in t1.configurations()[::6]] == ["M2002-050", "M2002-002",
@@ -113,11 +119,11 @@ def test_presets_and_reference_study():
         for g in c.gas_models:
             ReleaseSampler(KeplerOrbit.of(c.comet), g.build())
     # the config round-trips through campaign.json
-    assert cp.config_from_dict(json.loads(json.dumps(t1.as_dict()))).as_dict() == t1.as_dict()
+    assert config_from_dict(json.loads(json.dumps(t1.as_dict()))).as_dict() == t1.as_dict()
 
 
 def test_reference_study_draws_from_the_36_shapes():
-    shapes = cp.load_config(CONFIG_DIR / "table1.yaml").shape_paths()
+    shapes = load_config(CONFIG_DIR / "table1.yaml").shape_paths()
     assert len(shapes) == 36
     assert sorted({s for s, _ in shapes}) == ["clay", "fragments", "gravel"]
 
@@ -125,16 +131,16 @@ def test_reference_study_draws_from_the_36_shapes():
 # -- seeds --------------------------------------------------------------------------
 def test_meteoroid_draws_are_seeded_per_meteoroid():
     sampler = ReleaseSampler(KeplerOrbit.of(ENCKE), gas_model("M2002-050"))
-    a = cp.draw_meteoroid(5, 3, 17, 36, sampler)
-    assert a == cp.draw_meteoroid(5, 3, 17, 36, sampler)
-    assert a.meteoroid_id == 3 * cp.ID_STRIDE + 17
-    assert a != cp.draw_meteoroid(5, 3, 18, 36, sampler)
-    assert a != cp.draw_meteoroid(5, 4, 17, 36, sampler)
-    assert a != cp.draw_meteoroid(6, 3, 17, 36, sampler)
+    a = draw_meteoroid(5, 3, 17, 36, sampler)
+    assert a == draw_meteoroid(5, 3, 17, 36, sampler)
+    assert a.meteoroid_id == 3 * ID_STRIDE + 17
+    assert a != draw_meteoroid(5, 3, 18, 36, sampler)
+    assert a != draw_meteoroid(5, 4, 17, 36, sampler)
+    assert a != draw_meteoroid(6, 3, 17, 36, sampler)
     assert 0 <= a.seed < 2 ** 63
     assert abs(np.linalg.norm(a.attitude) - 1.0) < 1e-12
     # shapes uniform over the 36 (chi-square), releases production-weighted (KS)
-    draws = [cp.draw_meteoroid(1, 0, i, 36, sampler) for i in range(3600)]
+    draws = [draw_meteoroid(1, 0, i, 36, sampler) for i in range(3600)]
     counts = np.bincount([d.shape_index for d in draws], minlength=36)
     assert stats.chisquare(counts).pvalue > 1e-3
     from meteorot_ros.population.orbit import energy_balance_cdf
@@ -143,9 +149,9 @@ def test_meteoroid_draws_are_seeded_per_meteoroid():
 
 
 def test_plan_batches_hand_computed(small_raw):
-    config = cp.parse_config(small_raw)
+    config = parse_config(small_raw)
     done = {0: {2, 3, 4}}
-    batches = cp.plan_batches(config, 10, done, 3)
+    batches = plan_batches(config, 10, done, 3)
     got = [(b.configuration, b.start, b.stop) for b in batches]
     # round-robin: first runs of each configuration, then the second runs, ...
     assert got == [(0, 0, 2), (1, 0, 3), (0, 5, 8), (1, 3, 6), (0, 8, 10), (1, 6, 9),
@@ -153,18 +159,18 @@ def test_plan_batches_hand_computed(small_raw):
     covered = sorted((b.configuration, i) for b in batches for i in b.indices)
     assert covered == sorted({(0, i) for i in range(10)} - {(0, 2), (0, 3), (0, 4)}
                              | {(1, i) for i in range(10)})
-    assert cp.plan_batches(config, 6, {0: set(range(6)), 1: set(range(6))}, 3) == []
+    assert plan_batches(config, 6, {0: set(range(6)), 1: set(range(6))}, 3) == []
 
 
 # -- real runs: executors, determinism -------------------------------------------------
 def test_serial_campaign_results_and_report(serial_run):
     out, run = serial_run
     assert (run.total, run.simulated, run.already_done) == (12, 12, 0)
-    raw = pd.read_parquet(out / cp.RESULTS_DIR)        # the results file, as pandas reads it
+    raw = pd.read_parquet(out / RESULTS_DIR)        # the results file, as pandas reads it
     assert len(raw) == 12
     assert not raw.duplicated(["configuration", "index"]).any()
     assert set(raw["gas_model"]) == {"M2002-050", "J1995-100"}
-    assert (raw["meteoroid_id"] == raw["configuration"] * cp.ID_STRIDE + raw["index"]).all()
+    assert (raw["meteoroid_id"] == raw["configuration"] * ID_STRIDE + raw["index"]).all()
     assert (raw["release_r_au"] < 3.0).all() and (raw["release_r_au"] >= 0.33 - 1e-9).all()
     assert raw["outcome"].isin(["ejected", "fell_back", "no_liftoff"]).all()
     for name in ("summary.json", "table.md", "table.csv", "fit.csv", "deviations.csv",
@@ -181,7 +187,7 @@ def test_serial_campaign_results_and_report(serial_run):
 
 def test_two_processes_equal_serial_bit_for_bit(serial_run, small_raw, tmp_path):
     out, _ = serial_run
-    run = cp.run_campaign(cp.parse_config(small_raw), tmp_path, workers=2, batch_size=2,
+    run = run_campaign(parse_config(small_raw), tmp_path, workers=2, batch_size=2,
                           progress=False, report=False)
     assert run.executor == "processes" and run.simulated == 12
     pd.testing.assert_frame_equal(_frame(tmp_path), _frame(out), check_exact=True)
@@ -192,7 +198,7 @@ def test_dask_local_cluster_equals_serial_bit_for_bit(serial_run, small_raw, tmp
     out, _ = serial_run
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster:
-        run = cp.run_campaign(cp.parse_config(small_raw), tmp_path,
+        run = run_campaign(parse_config(small_raw), tmp_path,
                               scheduler=cluster.scheduler_address, batch_size=5,
                               progress=False, report=False)
     assert run.executor == "dask" and run.simulated == 12
@@ -208,14 +214,15 @@ def test_resume_after_sigkill_equals_uninterrupted_run(serial_run, small_raw, tm
     config_file = tmp_path / "small.yaml"
     config_file.write_text(yaml.safe_dump(small_raw))
     script = textwrap.dedent(f"""
-        from meteorot_ros.population.campaign import load_config, run_campaign
+        from meteorot_ros.population.campaign import run_campaign
+        from meteorot_ros.population.config_file import load_config
         if __name__ == "__main__":
             run_campaign(load_config({str(config_file)!r}), {str(target)!r}, batch_size=1,
                          workers={workers}, progress=False)
     """)
     env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     proc = subprocess.Popen([sys.executable, "-c", script], env=env, start_new_session=True)
-    results = target / cp.RESULTS_DIR
+    results = target / RESULTS_DIR
     deadline = time.monotonic() + 120
     try:
         while time.monotonic() < deadline and proc.poll() is None:
@@ -233,26 +240,26 @@ def test_resume_after_sigkill_equals_uninterrupted_run(serial_run, small_raw, tm
         assert len(pd.read_parquet(p)) == 1
     # a half-written temporary file, as a kill during a write leaves, is ignored and removed
     (results / ".tmp-part-c000-i0000099-0000100.parquet.1").write_bytes(b"PAR1 garbage")
-    run = cp.run_campaign(cp.load_config(config_file), target, batch_size=1, progress=False)
+    run = run_campaign(load_config(config_file), target, batch_size=1, progress=False)
     assert run.already_done == len(parts) and run.simulated == 12 - len(parts)
     assert not list(results.glob(".tmp-*"))
     raw = pd.read_parquet(results)
     assert len(raw) == 12 and not raw.duplicated(["configuration", "index"]).any()
     pd.testing.assert_frame_equal(_frame(target), _frame(out), check_exact=True)
     # a further call finds everything done and runs nothing
-    again = cp.run_campaign(cp.load_config(config_file), target, progress=False, report=False)
+    again = run_campaign(load_config(config_file), target, progress=False, report=False)
     assert again.simulated == 0 and again.already_done == 12
 
 
 def test_partial_run_then_more_per_config(serial_run, small_raw, tmp_path):
     out, _ = serial_run
-    config = cp.parse_config({**small_raw, "per_config": 3})
-    first = cp.run_campaign(config, tmp_path, batch_size=2, progress=False,
+    config = parse_config({**small_raw, "per_config": 3})
+    first = run_campaign(config, tmp_path, batch_size=2, progress=False,
                             stop_after_batches=2)
     assert first.simulated == 4 and first.report == {}      # not complete: no report yet
-    cp.run_campaign(config, tmp_path, batch_size=2, progress=False, report=False)
+    run_campaign(config, tmp_path, batch_size=2, progress=False, report=False)
     # growing per_config extends the same campaign; results equal the 6-per-config run
-    grown = cp.run_campaign(config, tmp_path, per_config=6, progress=False, report=False)
+    grown = run_campaign(config, tmp_path, per_config=6, progress=False, report=False)
     assert grown.already_done == 6 and grown.simulated == 6
     pd.testing.assert_frame_equal(_frame(tmp_path), _frame(out), check_exact=True)
 
@@ -260,38 +267,98 @@ def test_partial_run_then_more_per_config(serial_run, small_raw, tmp_path):
 def test_refuses_a_different_campaign_in_the_same_folder(serial_run, small_raw):
     out, _ = serial_run
     with pytest.raises(ValueError, match=r"different configuration \(seed differ\)"):
-        cp.run_campaign(cp.parse_config({**small_raw, "seed": 12}), out, progress=False)
+        run_campaign(parse_config({**small_raw, "seed": 12}), out, progress=False)
 
 
 def test_refuses_to_extend_results_of_another_kernel(serial_run, small_raw, tmp_path):
     """Results made by another physics kernel are never mixed with new ones."""
     out, _ = serial_run
-    config = cp.parse_config({**small_raw, "per_config": 2})
-    cp.run_campaign(config, tmp_path, progress=False, report=False)
-    store = cp.ResultsStore(tmp_path)
+    config = parse_config({**small_raw, "per_config": 2})
+    run_campaign(config, tmp_path, progress=False, report=False)
+    store = ResultsStore(tmp_path)
     manifest = store.read_manifest()
     assert manifest["fingerprint"]["kernel"]["dynamics"] >= 2
     manifest["fingerprint"]["kernel"] = {"dynamics": 1, "direction_table": 2}
     store.write_manifest(manifest)
     with pytest.raises(ValueError, match=r"made by physics kernel .*'dynamics': 1"):
-        cp.run_campaign(config, tmp_path, per_config=3, progress=False, report=False)
+        run_campaign(config, tmp_path, per_config=3, progress=False, report=False)
     del manifest["fingerprint"]["kernel"]          # a campaign of the first release
     store.write_manifest(manifest)
     with pytest.raises(ValueError, match=r"made by physics kernel"):
-        cp.run_campaign(config, tmp_path, per_config=3, progress=False, report=False)
+        run_campaign(config, tmp_path, per_config=3, progress=False, report=False)
+
+
+def _patch_default_rtol(monkeypatch, rtol):
+    """Change IntegratorSettings' default rtol, as an upgrade of the package would."""
+    from meteorot_ros.physics.ejection import IntegratorSettings
+    names = [f.name for f in dataclasses.fields(IntegratorSettings)]
+    defaults = list(IntegratorSettings.__init__.__defaults__)
+    assert len(defaults) == len(names)            # every field has a default
+    defaults[names.index("rtol")] = rtol
+    monkeypatch.setattr(IntegratorSettings.__init__, "__defaults__", tuple(defaults))
+    assert IntegratorSettings().rtol == rtol
+
+
+def test_fingerprint_holds_the_resolved_integrator_settings(small_raw, monkeypatch):
+    """A changed default changes the fingerprint, though the file overrides nothing."""
+    from meteorot_ros.physics.ejection import IntegratorSettings
+    from meteorot_ros.population.config import fingerprint_digest
+    config = parse_config({**small_raw, "integrator": {}})
+    before = config.fingerprint()
+    assert before["integrator"] == dataclasses.asdict(IntegratorSettings())
+    assert set(before["integrator"]) == {"rtol", "outer_radius", "max_steps", "max_time",
+                                         "initial_step", "table_resolution",
+                                         "principal_tolerance"}
+    assert before["kernel"].keys() == {"dynamics", "direction_table"}
+    default = IntegratorSettings().rtol
+    _patch_default_rtol(monkeypatch, default / 10)
+    after = config.fingerprint()
+    assert after["integrator"]["rtol"] == default / 10
+    assert after != before and fingerprint_digest(after) != fingerprint_digest(before)
+    # an explicit override pins the value: the default no longer matters
+    pinned = parse_config({**small_raw, "integrator": {"rtol": default}}).fingerprint()
+    monkeypatch.undo()
+    assert pinned == parse_config({**small_raw, "integrator": {"rtol": default}}).fingerprint()
+
+
+def test_resume_after_a_changed_default_is_refused(small_raw, tmp_path, monkeypatch):
+    """Results made with one default rtol are never extended with another's."""
+    from meteorot_ros.physics.ejection import IntegratorSettings
+    raw = {**small_raw, "gas_models": ["M2002-050"], "per_config": 1,
+           "integrator": {"outer_radius": 3.0}}            # rtol: the default
+    run_campaign(parse_config(raw), tmp_path, progress=False, report=False)
+    manifest = ResultsStore(tmp_path).read_manifest()
+    default = IntegratorSettings().rtol
+    assert manifest["fingerprint"]["integrator"]["rtol"] == default
+    assert manifest["fingerprint"]["integrator"]["outer_radius"] == 3.0
+    assert len(manifest["fingerprint_sha256"]) == 16
+    _patch_default_rtol(monkeypatch, 1e-7)
+    with pytest.raises(ValueError) as info:
+        run_campaign(parse_config(raw), tmp_path, per_config=2, progress=False, report=False)
+    message = str(info.value)
+    assert "different configuration (integrator differ)" in message
+    assert f"integrator.rtol: {default!r} -> 1e-07" in message
+    assert "outer_radius" not in message                  # only what differs is named
+    monkeypatch.undo()
+    # a folder whose campaign.json recorded only the overrides (before this fix)
+    manifest["fingerprint"]["integrator"] = {"outer_radius": 3.0}
+    ResultsStore(tmp_path).write_manifest(manifest)
+    with pytest.raises(ValueError, match=r"integrator.rtol: not recorded -> "):
+        run_campaign(parse_config(raw), tmp_path, per_config=2, progress=False, report=False)
+    assert len(ResultsStore(tmp_path).read()) == 1            # nothing was added
 
 
 def test_lock_refuses_a_second_writer(tmp_path):
-    store = cp.ResultsStore(tmp_path)
+    store = ResultsStore(tmp_path)
     with store.lock():
         with pytest.raises(ValueError, match="another campaign is writing"):
-            with cp.ResultsStore(tmp_path).lock():
+            with ResultsStore(tmp_path).lock():
                 pass
 
 
 def test_progress_bar_shows_rate_and_eta(small_raw, tmp_path, capsys):
-    config = cp.parse_config({**small_raw, "gas_models": ["M2002-050"], "per_config": 2})
-    cp.run_campaign(config, tmp_path, batch_size=1, progress=True, report=False)
+    config = parse_config({**small_raw, "gas_models": ["M2002-050"], "per_config": 2})
+    run_campaign(config, tmp_path, batch_size=1, progress=True, report=False)
     err = capsys.readouterr().err
     assert "2/2" in err and "<00:00" in err                      # elapsed<remaining (ETA)
     assert "meteoroid/s" in err or "s/meteoroid" in err          # the rate
@@ -337,8 +404,9 @@ def test_report_regenerates_and_compares_with_a_reference(serial_run, small_raw,
 def test_format_value_error_hand_computed():
     from meteorot_ros.population.report import format_value_error
     assert format_value_error(12.345, 0.123) == "12.35 ± 0.12"
-    assert format_value_error(1234.5, 56.0) == "1234 ± 56" or \
-        format_value_error(1234.5, 56.0) == "1235 ± 56"
+    # 1234.5 is exact in binary and Python's format rounds half to even: 1234, never 1235
+    assert format_value_error(1234.5, 56.0) == "1234 ± 56"
+    assert format_value_error(1235.5, 56.0) == "1236 ± 56"
     assert format_value_error(0.0123456, 0.00012) == "0.01235 ± 0.00012"
     assert format_value_error(1.5e-7, 2e-8) == "(1.50 ± 0.20)e-07"
     assert format_value_error(float("nan"), 1.0) == "-"

@@ -49,11 +49,12 @@ def test_two_shards_equal_one_simulator(pipeline_run, tmp_path, ros_env, rock_me
 
 
 def test_simulator_meteoroids_are_the_campaigns(pipeline_run, tmp_path, rock_mesh):
-    """Meteoroid i of the simulator is meteoroid (0, i) of `core.campaign` with
-    the same seed and configuration: same draw, same FinalState."""
+    """Meteoroid i of the simulator is meteoroid (0, i) of a campaign
+    (`population.meteoroid`) with the same seed and configuration: same draw,
+    same FinalState."""
     import shutil
     from ros_helpers import TEST_SEED, TEST_SETTINGS
-    from meteorot_ros.population import campaign
+    from meteorot_ros.population.meteoroid import WorkerContext
     from meteorot_ros.ros import simulator_node
     reference, _ = pipeline_run
     library = tmp_path / "shapes" / "custom"
@@ -67,7 +68,7 @@ def test_simulator_meteoroids_are_the_campaigns(pipeline_run, tmp_path, rock_mes
     params.update(seed=TEST_SEED, count=TEST_COUNT, shape_sets=["custom"],
                   shapes_directory=str(tmp_path / "shapes"))
     config = simulator_node.campaign_config(params)
-    context = campaign.WorkerContext(config)
+    context = WorkerContext(config)
     states, _ = _states(reference)
     for index in range(TEST_COUNT):
         row = context.simulate(0, index)
