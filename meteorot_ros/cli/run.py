@@ -116,11 +116,52 @@ def _parse_sets(items) -> dict:
     return out
 
 
+PROVENANCE_PREFIX = "#   "
+
+
 def write_param_file(params: dict, path: Path) -> Path:
+    """The merged ROS 2 parameter file of a run, headed by a commented provenance block.
+
+    The block (YAML behind PROVENANCE_PREFIX, read back by `read_provenance`)
+    is a comment, so the nodes and `load_param_file` never see it.
+    """
     data = {f"/**/{node}": {"ros__parameters": values} for node, values in params.items()}
-    path.write_text("# meteorot run: the merged parameters of this run\n"
-                    + yaml.safe_dump(data, sort_keys=False))
+    block = yaml.safe_dump(simulator_provenance(params.get("simulator", {})), sort_keys=False)
+    path.write_text(
+        "# meteorot run: the merged parameters of this run\n"
+        "#\n"
+        "# Provenance, not read by the nodes: the simulator's integrator settings\n"
+        "# resolved with this version's defaults (what rtol, max_time, max_steps = 0\n"
+        "# stand for), the physics kernel versions, and the fingerprint of the\n"
+        "# population (population.config.CampaignConfig.fingerprint; its digest is\n"
+        "# the campaign.json fingerprint_sha256 of a campaign of the same population).\n"
+        + "".join(PROVENANCE_PREFIX + line + "\n" for line in block.splitlines())
+        + yaml.safe_dump(data, sort_keys=False))
     return path
+
+
+def simulator_provenance(values: dict) -> dict:
+    """Resolved integrator settings, kernel versions and fingerprint of a simulator's run."""
+    from meteorot_ros.population.config import fingerprint_digest, kernel_versions
+    from meteorot_ros.ros.simulator_node import PARAMETERS, campaign_config
+    params = {name: default for name, (default, _) in PARAMETERS.items()}
+    params.update(values)
+    out = {"kernel": kernel_versions()}
+    try:
+        config = campaign_config(params)
+        out["integrator"] = config.settings().resolved()
+        shapes = [("custom", Path(params["shape"]))] if params["shape"] else None
+        out["fingerprint_sha256"] = fingerprint_digest(config.fingerprint(shapes))
+    except (ValueError, TypeError, KeyError, OSError) as exc:
+        out["unresolved"] = f"{type(exc).__name__}: {exc}"   # the simulator will say why
+    return out
+
+
+def read_provenance(path) -> dict:
+    """The provenance block of a params.yaml that `write_param_file` wrote."""
+    lines = [line[len(PROVENANCE_PREFIX):] for line in Path(path).read_text().splitlines()
+             if line.startswith(PROVENANCE_PREFIX)]
+    return yaml.safe_load("\n".join(lines)) or {}
 
 
 def shard_ranges(first: int, count: int, shards: int):

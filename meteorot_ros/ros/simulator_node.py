@@ -5,8 +5,9 @@ makes no sense, loaded from config/simulator.yaml) pick the configuration
 (gas model, interaction, size, comet, shapes), the population (size `count`,
 `first_index`, campaign `seed`) and the streams (`sample_interval` of
 simulation time between trajectory samples, `max_publish_rate`). Meteoroid
-i of the population is derived from (seed, configuration, i) alone, exactly as
-in a campaign (`campaign_config`, `integrate_member`), so a
+i of the population is derived from (seed, configuration, i) alone, by the
+campaign's own code (`campaign_config` makes the population a one-configuration
+campaign, `integrate_member` flies it with `population.meteoroid.WorkerContext`), so a
 population split into shards over several simulators -- possibly on other
 hosts -- gives the same meteoroids as one simulator.
 
@@ -35,6 +36,8 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.node import Node
 from rclpy._rclpy_pybind11 import RCLError
 
+from meteorot_ros.physics.drag import INTERACTIONS, check_interaction
+from meteorot_ros.physics.gas import GAS_MODEL_NAMES, check_gas_model
 from meteorot_ros.ros import conversions as conv
 from meteorot_ros.ros import qos as qos_mod
 
@@ -55,21 +58,12 @@ def _descriptor(description, kind, *, read_only=True, int_range=None, float_rang
     return d
 
 
-def _gas_names():
-    try:
-        from meteorot_ros.physics.gas import GAS_MODEL_NAMES
-        return tuple(GAS_MODEL_NAMES)
-    except ImportError:
-        return ("M2002-050", "M2002-002", "J1995-100")
-
-
-INTERACTIONS = ("specular", "diffuse")
 D, I, S, B, SA = (ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_INTEGER,
                   ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_BOOL,
                   ParameterType.PARAMETER_STRING_ARRAY)
 
 PARAMETERS = {
-    "gas_model": ("M2002-050", _descriptor("gas ejection model", S, choices=_gas_names())),
+    "gas_model": ("M2002-050", _descriptor("gas ejection model", S, choices=GAS_MODEL_NAMES)),
     "interaction": ("diffuse", _descriptor("gas-surface interaction", S, choices=INTERACTIONS)),
     "size": (0.01, _descriptor("meteoroid size D, equal-volume diameter [m]", D,
                                float_range=(1e-5, 10.0))),
@@ -141,12 +135,16 @@ class MemberResult:
 
 def validate(values: dict) -> None:
     """Refuse bad values with a message that names the parameter."""
-    if values["gas_model"] not in _gas_names():
-        raise ValueError(f"parameter 'gas_model': {values['gas_model']!r} is not one of "
-                         f"{', '.join(_gas_names())}")
-    if values["interaction"] not in INTERACTIONS:
-        raise ValueError(f"parameter 'interaction': {values['interaction']!r} is not one of "
-                         f"{', '.join(INTERACTIONS)}")
+    from meteorot_ros.physics.ejection import IntegratorSettings
+    for name, check in (("gas_model", check_gas_model), ("interaction", check_interaction)):
+        try:
+            check(values[name])
+        except ValueError as exc:
+            raise ValueError(f"parameter {name!r}: {exc}") from None
+    try:
+        IntegratorSettings.from_overrides(integrator_overrides(values))
+    except ValueError as exc:
+        raise ValueError(f"parameters rtol / max_time / max_steps: {exc}") from None
     for name in ("size", "density"):
         if not (math.isfinite(values[name]) and values[name] > 0.0):
             raise ValueError(f"parameter {name!r} must be positive, got {values[name]!r}")
@@ -167,106 +165,60 @@ def _comet(params):
     return ENCKE
 
 
-def campaign_config(params: dict):
-    """The simulator's population as a one-configuration campaign (core.campaign).
-
-    The simulator draws meteoroid i exactly as a campaign does: from
-    SeedSequence(seed, spawn_key=(configuration, i)), shape first (over the
-    shapes of the chosen sets in the campaign's order), then attitude, then
-    release. So a simulator, a shard of simulators and `meteorot campaign`
-    with the same seed give the same meteoroids.
-    """
-    from meteorot_ros.population import campaign
-    integrator = []
+def integrator_overrides(params: dict) -> dict:
+    """The integrator settings the parameters override (0: the integrator's default)."""
+    out = {}
     if params["rtol"] > 0.0:
-        integrator.append(("rtol", float(params["rtol"])))
+        out["rtol"] = float(params["rtol"])
     if params["max_time"] > 0.0:
-        integrator.append(("max_time", float(params["max_time"])))
+        out["max_time"] = float(params["max_time"])
     if params["max_steps"] > 0:
-        integrator.append(("max_steps", int(params["max_steps"])))
-    return campaign.CampaignConfig(
+        out["max_steps"] = int(params["max_steps"])
+    return out
+
+
+def campaign_config(params: dict):
+    """The simulator's population as a one-configuration campaign (population.config).
+
+    The simulator draws and flies meteoroid i with the campaign's own code
+    (`population.meteoroid`): from SeedSequence(seed, spawn_key=(configuration,
+    i)), shape first (over the shapes of the chosen sets in the campaign's
+    order), then attitude, then release. So a simulator, a shard of
+    simulators and `meteorot campaign` with the same seed give the same
+    meteoroids.
+    """
+    from meteorot_ros.population.config import CampaignConfig, GasSpec
+    return CampaignConfig(
         name="ros_simulator", seed=int(params["seed"]), per_config=int(params["count"]),
         comet=_comet(params), density=float(params["density"]),
-        gas_models=(campaign.GasSpec(params["gas_model"]),),
+        gas_models=(GasSpec(params["gas_model"]),),
         interactions=(params["interaction"],), sizes=(float(params["size"]),),
         shape_sets=tuple(params["shape_sets"]),
         shapes_directory=params["shapes_directory"] or None,
-        shadowing=bool(params["shadowing"]), integrator=tuple(sorted(integrator)))
+        shadowing=bool(params["shadowing"]),
+        integrator=tuple(sorted(integrator_overrides(params).items())))
 
 
-class _Context:
-    """Per-process caches (campaign.WorkerContext), plus a single-mesh override."""
-
-    _instances: dict = {}
-
-    @classmethod
-    def get(cls, params: dict):
-        import json
-        key = json.dumps(params, sort_keys=True)
-        if key not in cls._instances:
-            cls._instances.clear()
-            cls._instances[key] = cls(params)
-        return cls._instances[key]
-
-    def __init__(self, params):
-        from meteorot_ros.population import campaign
-        from meteorot_ros.population.orbit import KeplerOrbit, ReleaseSampler
-        self.params = params
-        self.config = campaign_config(params)
-        if params["shape"]:
-            # one mesh instead of the library: the same draws, one shape to pick
-            self.context = None
-            self.shapes = [("custom", Path(params["shape"]))]
-            self.settings = self.config.settings()
-            self.gas = self.config.gas_models[0].build()
-            self.sampler = ReleaseSampler(KeplerOrbit.of(self.config.comet), self.gas)
-            self._bodies = {}
-        else:
-            self.context = campaign.WorkerContext(self.config)
-            self.shapes = self.context.shapes
-            self.settings = self.context.settings
-            self.gas = self.context.gas[self.config.gas_models[0]]
-            self.sampler = self.context.samplers[self.config.gas_models[0]]
-
-    def body(self, shape_index: int):
-        size = float(self.params["size"])
-        if self.context is not None:
-            return self.context.body(shape_index, size)
-        if shape_index not in self._bodies:
-            from meteorot_ros.physics.body import load_body
-            shape_set, path = self.shapes[shape_index]
-            self._bodies[shape_index] = load_body(path, size, self.config.density,
-                                                  shape_set=shape_set)
-        return self._bodies[shape_index]
-
-    def table(self, body):
-        if self.context is not None:
-            return self.context.table(body)
-        from meteorot_ros.physics.drag import DirectionTable
-        return DirectionTable.for_body(body, self.config.shadowing, None,
-                                       self.settings.table_resolution)
+def _context(params: dict):
+    """This process's WorkerContext of the population (`shape`: one mesh for all)."""
+    from meteorot_ros.population.meteoroid import worker_context
+    shapes = [("custom", Path(params["shape"]))] if params["shape"] else None
+    return worker_context(campaign_config(params), shapes)
 
 
 def integrate_member(params: dict, index: int) -> MemberResult:
     """Integrate meteoroid `index` of the population (also in a worker process)."""
-    import numpy as np
-    from meteorot_ros.population import campaign
-    from meteorot_ros.physics.ejection import Release, eject
-    ctx = _Context.get(params)
-    draw = campaign.draw_meteoroid(ctx.config.seed, int(params["configuration"]), int(index),
-                                   len(ctx.shapes), ctx.sampler)
-    body = ctx.body(draw.shape_index)
+    ctx = _context(params)
     samples = []
     interval = float(params["sample_interval"])
-    state = eject(body, ctx.config.comet, ctx.gas, params["interaction"],
-                  Release(draw.r_au, draw.true_anomaly), np.array(draw.attitude),
-                  shadowing=ctx.config.shadowing, settings=ctx.settings,
-                  meteoroid_id=draw.meteoroid_id, seed=draw.seed, table=ctx.table(body),
-                  sample_interval=interval if interval > 0.0 else None,
-                  on_sample=samples.append if interval > 0.0 else None)
+    flight = ctx.fly(ctx.configurations[0], int(params["configuration"]), int(index),
+                     sample_interval=interval if interval > 0.0 else None,
+                     on_sample=samples.append if interval > 0.0 else None)
+    body = flight.body
     mesh = conv.decimate_mesh(body.vertices, body.faces, int(params["marker_triangles"]))
-    return MemberResult(index=int(index), state=state, samples=samples, mass=float(body.mass),
-                        inertia=tuple(float(v) for v in body.inertia), mesh=mesh)
+    return MemberResult(index=int(index), state=flight.state, samples=samples,
+                        mass=float(body.mass), inertia=tuple(float(v) for v in body.inertia),
+                        mesh=mesh)
 
 
 class _Body:
@@ -314,7 +266,7 @@ class SimulatorNode(Node):
             values[name] = self.get_parameter(name).value
         validate(values)
         try:
-            _Context.get(values)            # shapes, gas model, orbit: refuse them now
+            _context(values)                # shapes, gas model, orbit: refuse them now
         except (ValueError, OSError) as exc:
             raise ValueError(f"parameters shape_sets / shapes_directory / shape: {exc}") \
                 from None
@@ -432,28 +384,12 @@ class SimulatorNode(Node):
             for index in indices:
                 yield integrate_member(self.params, index)
             return
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-        context = multiprocessing.get_context("spawn")   # never fork a DDS process
-        from collections import deque
-        pending = deque()
-        todo = iter(indices)
-        ahead = 2 * workers                      # integrate ahead, but boundedly
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            try:
-                for index in todo:
-                    pending.append(pool.submit(integrate_member, self.params, index))
-                    if len(pending) >= ahead:
-                        break
-                while pending:
-                    result = pending.popleft().result()
-                    for index in todo:
-                        pending.append(pool.submit(integrate_member, self.params, index))
-                        break
-                    yield result
-            finally:
-                for future in pending:
-                    future.cancel()
+        from meteorot_ros.population.executors import bounded_pool
+        tasks = ((index, (self.params, index)) for index in indices)
+        # spawned workers (never fork a DDS process), integrating ahead but boundedly
+        for _, result in bounded_pool(integrate_member, tasks, workers,
+                                      in_flight=2 * workers, ordered=True):
+            yield result
 
     def run_population(self, stop: threading.Event | None = None) -> None:
         """Integrate and publish the whole population, then the marker."""
@@ -488,7 +424,7 @@ class SimulatorNode(Node):
     def publish_complete(self, first: int, count: int, end_time: float) -> None:
         published = dict(self.published)
         published[conv.TOPIC_FINAL_STATE] += 1          # the marker itself
-        from meteorot_ros.population.campaign import ID_STRIDE
+        from meteorot_ros.population.config import ID_STRIDE
         done = conv.PopulationComplete(
             source=self.get_fully_qualified_name(), seed=int(self.params["seed"]),
             first_index=first, count=count, published=published, end_time=end_time,
