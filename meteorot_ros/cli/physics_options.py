@@ -57,7 +57,7 @@ def comet_from(args) -> Comet:
 
 
 def gas_model_from(args) -> GasModel:
-    return gas_model(args.gas_model)
+    return gas_model(args.gas_model)          # gas.check_gas_model validates the name
 
 
 def body_from(args) -> Body:
@@ -72,7 +72,7 @@ def body_from(args) -> Body:
 
 
 def settings_from(args) -> IntegratorSettings:
-    return IntegratorSettings(rtol=args.rtol)
+    return IntegratorSettings.from_overrides({"rtol": args.rtol})
 
 
 def library_shape(name: str, directory) -> Path:

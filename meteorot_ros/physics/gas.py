@@ -233,10 +233,11 @@ def check_gas_model(name: str, overrides: dict | None = None) -> str:
 
 def gas_model(name: str, **overrides) -> GasModel:
     """The named model of the spec, with any constant overridden."""
+    check_gas_model(name)
     if name == "M2002-050":
         return ConstantSpeedGas(name=name, **{"active_fraction": 0.5, **overrides})
     if name == "M2002-002":
         return ConstantSpeedGas(name=name, **{"active_fraction": 0.02, **overrides})
     if name == "J1995-100":
         return AdiabaticGas(name=name, **{"active_fraction": 1.0, **overrides})
-    raise ValueError(f"unknown gas model {name!r} (choose from {', '.join(GAS_MODEL_NAMES)})")
+    raise AssertionError(f"gas model {name!r} is listed in GAS_MODEL_NAMES but not built here")

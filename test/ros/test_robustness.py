@@ -9,7 +9,8 @@ import time
 import pytest
 
 from ros_helpers import HERE, TEST_SETTINGS, run_isolated
-from meteorot_ros.cli.run import merged_parameters, write_param_file, _parse_sets
+from meteorot_ros.cli.run import (load_param_file, merged_parameters, read_provenance,
+                                  write_param_file, _parse_sets)
 from meteorot_ros.bags.bag import bag_info, read_bag, repair_bag
 from meteorot_ros.ros import conversions as conv
 
@@ -20,6 +21,26 @@ def _params_file(path, rock, **simulator):
     overrides["simulator"].update(shape=str(rock), seed=11, **simulator)
     overrides.setdefault("statistics", {}).update(summary_period=0.5)
     return write_param_file(merged_parameters([], overrides), path)
+
+
+def test_params_file_records_the_resolved_integrator(tmp_path, rock_mesh, monkeypatch):
+    """params.yaml says what rtol = 0 (the default) stood for, in a block the nodes skip."""
+    import dataclasses
+    from meteorot_ros.physics.ejection import IntegratorSettings
+    path = _params_file(tmp_path / "params.yaml", rock_mesh, count=3, rtol=0.0)
+    provenance = read_provenance(path)
+    assert provenance["integrator"] == dataclasses.asdict(IntegratorSettings())
+    assert provenance["kernel"].keys() == {"dynamics", "direction_table"}
+    assert len(provenance["fingerprint_sha256"]) == 16
+    assert load_param_file(path)["simulator"]["rtol"] == 0.0     # the ROS file is intact
+    # another default rtol: another fingerprint, though no parameter changed
+    names = [f.name for f in dataclasses.fields(IntegratorSettings)]
+    defaults = list(IntegratorSettings.__init__.__defaults__)
+    defaults[names.index("rtol")] = IntegratorSettings().rtol / 10
+    monkeypatch.setattr(IntegratorSettings.__init__, "__defaults__", tuple(defaults))
+    other = read_provenance(_params_file(tmp_path / "other.yaml", rock_mesh, count=3, rtol=0.0))
+    assert other["integrator"]["rtol"] == provenance["integrator"]["rtol"] / 10
+    assert other["fingerprint_sha256"] != provenance["fingerprint_sha256"]
 
 
 def _decode_all(bag):
