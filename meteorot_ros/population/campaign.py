@@ -86,10 +86,14 @@ def check_resumable(store: ResultsStore, manifest: dict, fingerprint: dict) -> N
             f"be extended; use another --out folder")
     keys = sorted(k for k in set(old) | set(fingerprint) if old.get(k) != fingerprint.get(k))
     details = fingerprint_differences(old, fingerprint)
+    hint = ""
+    if set(old.get("integrator", {})) < set(fingerprint["integrator"]):
+        hint = (" (this folder's campaign.json records only the integrator settings its "
+                "file overrode, so the defaults its results were made with are unknown)")
     raise ValueError(
         f"{store.root} holds campaign {manifest.get('name')!r} with a different "
         f"configuration ({', '.join(keys)} differ): {'; '.join(details)} "
-        f"(folder -> this campaign); use another --out folder")
+        f"(folder -> this campaign){hint}; use another --out folder")
 
 
 def _open_manifest(store: ResultsStore, config: CampaignConfig, fingerprint: dict,

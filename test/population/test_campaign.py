@@ -343,7 +343,8 @@ def test_resume_after_a_changed_default_is_refused(small_raw, tmp_path, monkeypa
     # a folder whose campaign.json recorded only the overrides (before this fix)
     manifest["fingerprint"]["integrator"] = {"outer_radius": 3.0}
     ResultsStore(tmp_path).write_manifest(manifest)
-    with pytest.raises(ValueError, match=r"integrator.rtol: not recorded -> "):
+    with pytest.raises(ValueError, match=r"integrator.rtol: not recorded -> .*records only "
+                                         r"the integrator settings its file overrode"):
         run_campaign(parse_config(raw), tmp_path, per_config=2, progress=False, report=False)
     assert len(ResultsStore(tmp_path).read()) == 1            # nothing was added
 
