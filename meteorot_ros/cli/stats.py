@@ -91,7 +91,7 @@ def format_summaries(summaries: dict) -> str:
 def render_plots(bag, out_dir, *, n_bootstrap=None, seed: int = 0) -> list:
     """The campaign figures (core.plots) of the population in a bag."""
     import pandas as pd
-    from meteorot_ros.population import plots
+    from meteorot_ros.population import asymmetry_law, plots
     from meteorot_ros.population import statistics
     from meteorot_ros.ros.bag_states import final_states_from_bag, recorded_bootstrap
     states, _ = final_states_from_bag(bag)
@@ -102,7 +102,7 @@ def render_plots(bag, out_dir, *, n_bootstrap=None, seed: int = 0) -> list:
     states = sorted(states, key=lambda s: (s.meteoroid_id, s.seed))
     frame = pd.DataFrame([s.as_row() for s in states])
     summaries = statistics.summarize_all(states, n_bootstrap=n_bootstrap, seed=seed)
-    fits = statistics.fit_asymmetry_law(summaries)
+    fits = asymmetry_law.fit_asymmetry_law(summaries)
     return plots.render_all(frame, summaries, fits, out_dir)
 
 

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import asymmetry_law
 from . import statistics as st
 from .config_file import config_from_dict
 from .results_store import ResultsStore
@@ -117,7 +118,7 @@ def reference_fits(reference) -> tuple[dict, str]:
     data = json.loads(path.read_text())
     fits = {}
     for interaction, f in (data.get("fits") or {}).items():
-        fits[interaction] = st.AsymmetryFit(
+        fits[interaction] = asymmetry_law.AsymmetryFit(
             interaction=interaction,
             **{k: (math.nan if f.get(k) is None else f[k])
                for k in ("xi0", "beta", "xi0_err", "beta_err", "n_points",
@@ -214,8 +215,8 @@ def write_report(out_dir, reference=None) -> dict:
     if frame.empty:
         raise ValueError(f"{out_dir}: the campaign has no results yet")
     summaries = campaign_summaries(frame, config)
-    fits = st.fit_asymmetry_law(summaries)
-    deviations = st.fit_deviations(summaries, fits)
+    fits = asymmetry_law.fit_asymmetry_law(summaries)
+    deviations = asymmetry_law.fit_deviations(summaries, fits)
     ref_path = _resolve_reference(reference, config, out_dir)
     if ref_path is not None:
         ref_fits, ref_source = reference_fits(ref_path)
@@ -224,7 +225,7 @@ def write_report(out_dir, reference=None) -> dict:
         ref_fits, ref_source = fits, str(out_dir)
         ref_note = ("no reference campaign found (config key `reference` or --reference): "
                     "deviations from this campaign's own fit")
-    ref_deviations = st.fit_deviations(summaries, ref_fits)
+    ref_deviations = asymmetry_law.fit_deviations(summaries, ref_fits)
 
     rows = _table_rows(summaries)
     pd.DataFrame(rows).to_csv(out_dir / "table.csv", index=False)

@@ -8,6 +8,7 @@ import pandas as pd
 import pytest
 
 from meteorot_ros.physics.final_state import FinalState
+from meteorot_ros.population import asymmetry_law
 from meteorot_ros.population import statistics as st
 
 
@@ -205,19 +206,19 @@ def test_fit_recovers_exact_law():
             rows.append(st.ConfigurationSummary(
                 "M2002-050", inter, d, 10, 10, 0, 0, 0, 0, 0, f, 0, f, 0.01 * f, f, 0, v, 0,
                 xi, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0))
-    fits = st.fit_asymmetry_law(rows)
+    fits = asymmetry_law.fit_asymmetry_law(rows)
     assert fits["specular"].xi0 == pytest.approx(0.02)
     assert fits["specular"].beta == pytest.approx(-0.3)
     assert fits["diffuse"].xi0 == pytest.approx(0.05)
     assert fits["diffuse"].beta == pytest.approx(0.1)
     assert fits["diffuse"].n_points == 3
-    dev = st.fit_deviations(rows, fits)
+    dev = asymmetry_law.fit_deviations(rows, fits)
     assert all(abs(r["deviation_percent"]) < 1e-9 for r in dev)
 
 
 def test_fit_line_hand_computed():
     # points (0,1), (1,2), (2,4): slope 1.5, intercept 5/6, residuals (1/6,-1/3,1/6)
-    c0, c1, e0, e1, rms = st.fit_line([0, 1, 2], [1, 2, 4])
+    c0, c1, e0, e1, rms = asymmetry_law.fit_line([0, 1, 2], [1, 2, 4])
     assert c1 == pytest.approx(1.5)
     assert c0 == pytest.approx(5 / 6)
     s2 = (1 / 36 + 1 / 9 + 1 / 36) / 1       # SSR / (n - 2)
@@ -227,7 +228,7 @@ def test_fit_line_hand_computed():
 
 def test_fit_on_synthetic_population():
     summaries = st.summarize_all(synthetic_population(n=90), n_bootstrap=50)
-    fits = st.fit_asymmetry_law(summaries)
+    fits = asymmetry_law.fit_asymmetry_law(summaries)
     assert fits["specular"].beta == pytest.approx(-0.25, abs=0.1)
     assert fits["specular"].xi0 == pytest.approx(0.02, rel=0.25)
     assert fits["diffuse"].xi0 == pytest.approx(0.026, rel=0.25)
@@ -239,7 +240,7 @@ def test_plots_render(tmp_path):
     states = synthetic_population(n=60)
     frame = pd.DataFrame([s.as_row() for s in states])
     summaries = st.summarize_all(frame, n_bootstrap=30)
-    fits = st.fit_asymmetry_law(summaries)
+    fits = asymmetry_law.fit_asymmetry_law(summaries)
     paths = plots.render_all(frame, summaries, fits, tmp_path)
     names = sorted(p.name for p in paths)
     assert names == sorted(["log_f_1mm.png", "log_f_1cm.png", "log_f_10cm.png",
