@@ -5,7 +5,7 @@ re-exported here):
 
     message_definitions  ROS 2 message definitions, CDR layout, type hashes
     conventions          rosbag2's constants (version, profile, file names)
-    errors               BagError, BagClosedError
+    errors               BagError, IncompleteBagError, BagWriteError, BagClosedError
     records              BagMessage, TopicInfo, BagInfo
     qos                  offered QoS profiles as rosbag2 YAML
     metadata             metadata.yaml: build, write atomically, read
@@ -13,7 +13,9 @@ re-exported here):
     writer               BagWriter
     signals              install_signal_close (close on SIGINT/SIGTERM)
     scan                 reading one MCAP file, complete or cut short
-    reader               read_bag, bag_info, bag_topics, mcap_files
+    integrity            check_bag: is a bag whole (footer, metadata.yaml, counts)?
+    reader               read_bag, bag_info, bag_topics, mcap_files (refuse
+                         incomplete bags unless allow_incomplete=True)
     repair               repair_bag (a bag whose recorder died)
 
 May import: the standard library, mcap, pyyaml. Never another sub-package

@@ -1,9 +1,14 @@
 """The bag reader: messages and summaries of a bag folder or a bare .mcap.
 
 ``read_bag(path)`` yields ``BagMessage`` records in file order (the
-recorder's arrival order), from complete bags and from files whose recorder
-died (it stops after the last complete chunk); ``bag_info(path)`` and
-``bag_topics(path)`` summarise a bag; ``mcap_files(path)`` lists its files.
+recorder's arrival order); ``bag_info(path)`` and ``bag_topics(path)``
+summarise a bag; ``mcap_files(path)`` lists its files.
+
+An incomplete bag (a file cut short or without summary and footer, a
+missing or inconsistent metadata.yaml; see ``integrity.check_bag``) is
+refused: read_bag/bag_info/bag_topics raise ``IncompleteBagError`` (a
+BagError) unless ``allow_incomplete=True``, which reads what is there (the
+messages of every complete chunk).
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ from mcap.records import Channel, Message, Schema
 
 from meteorot_ros.bags.conventions import MAX_TIME_NS, METADATA_FILE
 from meteorot_ros.bags.errors import BagError
+from meteorot_ros.bags.integrity import require_complete
 from meteorot_ros.bags.metadata import read_metadata
 from meteorot_ros.bags.records import BagInfo, BagMessage, TopicInfo
 from meteorot_ros.bags.scan import Scan, check_profile, fast_summary, schema_name, summarise
@@ -45,14 +51,20 @@ def mcap_files(path: str | os.PathLike) -> tuple[Path, ...]:
     return files
 
 
-def read_bag(path: str | os.PathLike, *, topics: Iterable[str] | None = None
-             ) -> Iterator[BagMessage]:
+def read_bag(path: str | os.PathLike, *, topics: Iterable[str] | None = None,
+             allow_incomplete: bool = False) -> Iterator[BagMessage]:
     """Every message of a bag folder or .mcap file, in file order.
 
-    Works on complete bags and on files whose recorder died (it stops after
-    the last complete chunk).  ``topics`` limits it to those topics."""
+    Raises IncompleteBagError (at once, not on iteration) for an incomplete
+    bag unless ``allow_incomplete``: then it reads the files there up to
+    their last complete chunk.  ``topics`` limits it to those topics."""
+    integrity = require_complete(path, allow_incomplete)
     wanted = None if topics is None else set(topics)
-    for file in mcap_files(path):
+    return _messages(integrity.files, wanted)
+
+
+def _messages(files: tuple[Path, ...], wanted: set[str] | None) -> Iterator[BagMessage]:
+    for file in files:
         scan = Scan(file)
         schemas: dict[int, Schema] = {}
         channels: dict[int, tuple[str, str]] = {}
@@ -72,14 +84,18 @@ def read_bag(path: str | os.PathLike, *, topics: Iterable[str] | None = None
         check_profile(scan)
 
 
-def bag_info(path: str | os.PathLike) -> BagInfo:
+def bag_info(path: str | os.PathLike, *, allow_incomplete: bool = False) -> BagInfo:
     """Topics, counts, times and state of a bag folder or .mcap file, from
-    the files themselves (the summary of complete files, else a scan)."""
-    files = mcap_files(path)
+    the files themselves (the summary of complete files, else a scan).
+
+    Raises IncompleteBagError for an incomplete bag unless
+    ``allow_incomplete`` (then ``complete`` is False in what it returns)."""
+    integrity = require_complete(path, allow_incomplete)
+    files = integrity.files
     topics: dict[str, TopicInfo] = {}
-    start, end, count, complete, lost = MAX_TIME_NS, 0, 0, True, 0
+    start, end, count, complete, lost = MAX_TIME_NS, 0, 0, integrity.complete, 0
     for file in files:
-        summary = fast_summary(file) or summarise(file)
+        summary = integrity.summaries.get(file) or fast_summary(file) or summarise(file)
         complete &= summary.complete
         lost += summary.lost_bytes
         count += summary.count
@@ -99,6 +115,8 @@ def bag_info(path: str | os.PathLike) -> BagInfo:
                    start_time_ns=start, end_time_ns=end, complete=complete, lost_bytes=lost)
 
 
-def bag_topics(path: str | os.PathLike) -> dict[str, tuple[str, int]]:
+def bag_topics(path: str | os.PathLike, *, allow_incomplete: bool = False
+               ) -> dict[str, tuple[str, int]]:
     """topic -> (msgtype, message count) of a bag folder or .mcap file."""
-    return {name: (t.msgtype, t.message_count) for name, t in bag_info(path).topics.items()}
+    info = bag_info(path, allow_incomplete=allow_incomplete)
+    return {name: (t.msgtype, t.message_count) for name, t in info.topics.items()}

@@ -40,7 +40,7 @@ class BagInfo:
     message_count: int
     start_time_ns: int                  # 0 when empty
     end_time_ns: int                    # 0 when empty
-    complete: bool                      # every file has its footer
+    complete: bool                      # every file has its footer, metadata.yaml agrees
     lost_bytes: int = 0                 # bytes after the last readable record
 
     @property

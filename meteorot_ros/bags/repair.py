@@ -112,7 +112,7 @@ def repair_bag(path: str | os.PathLike, *, keep_original: bool = True,
         except BagError:
             custom = None
     write_metadata_file(folder, metadata_dict(entries, list(topics.values()), custom))
-    info = bag_info(folder if path.is_dir() else path)
+    info = bag_info(folder if path.is_dir() else path, allow_incomplete=True)
     return BagInfo(path=info.path, files=info.files, topics=info.topics,
                    message_count=info.message_count, start_time_ns=info.start_time_ns,
                    end_time_ns=info.end_time_ns, complete=info.complete, lost_bytes=lost)

@@ -42,7 +42,8 @@ class Scan:
         self.good_bytes = 0          # offset after the last complete record
         self.size = 0
         self.header: Header | None = None
-        self.error: str | None = None
+        self.error: str | None = None  # why the walk stopped short of the footer
+        self.in_summary = False      # the walk had passed the data section
 
     def records(self) -> Iterator[Schema | Channel | Message | Metadata]:
         try:
@@ -86,6 +87,7 @@ class Scan:
                     return
                 if opcode == Opcode.DATA_END:
                     in_data = False        # the summary repeats schemas/channels
+                    self.in_summary = True
                 if in_data:
                     yield from records
 
@@ -131,6 +133,9 @@ class FileSummary:
     count: int = 0
     complete: bool = False
     lost_bytes: int = 0
+    error: str | None = None         # why a scan stopped short of the footer
+    in_summary: bool = False         # ... after the data section had ended
+    good_bytes: int = 0              # offset after the last complete record
 
 
 def summarise(file: Path, keep=None) -> FileSummary:
@@ -152,6 +157,8 @@ def summarise(file: Path, keep=None) -> FileSummary:
             summary.channels[record.id] = record
     check_profile(scan)
     summary.complete = scan.complete
+    summary.error, summary.in_summary = scan.error, scan.in_summary
+    summary.good_bytes = scan.good_bytes
     summary.lost_bytes = max(0, scan.size - scan.good_bytes) if not scan.complete else 0
     return summary
 

@@ -5,7 +5,7 @@ import pytest
 from rclpy.serialization import deserialize_message
 
 from bag_samples import TOPICS, assert_same, cdr, chunk_ends
-from meteorot_ros.bags.errors import BagError
+from meteorot_ros.bags.errors import BagError, IncompleteBagError
 from meteorot_ros.bags.reader import bag_info, bag_topics, read_bag
 
 
@@ -51,11 +51,13 @@ def test_truncated_file_yields_the_messages_of_its_complete_chunks(complete_bag,
         complete = [end_time for end, end_time in ends if end <= cut]
         last = complete[-1] if complete else None
         expected = [p for p in plan if last is not None and p[2] <= last]
-        got = list(read_bag(folder))
+        with pytest.raises(IncompleteBagError, match="is incomplete"):
+            read_bag(folder)
+        got = list(read_bag(folder, allow_incomplete=True))
         assert [m.log_time_ns for m in got] == [p[2] for p in expected], cut
         for (topic, msg, *_), m in zip(expected, got):
             assert m.topic == topic and m.data == cdr(msg)
         if cut >= ends[0][0]:
             assert 0 < len(got) <= len(logs)
-        info = bag_info(folder)
+        info = bag_info(folder, allow_incomplete=True)
         assert info.complete is False and info.message_count == len(expected)

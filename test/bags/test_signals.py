@@ -132,7 +132,7 @@ def test_sigkilled_recorder_leaves_its_finished_chunks(tmp_path, plan, mode):
     proc.wait(timeout=10)
     assert proc.returncode == -signal.SIGKILL
     assert not (folder / "metadata.yaml").exists()
-    got = list(read_bag(folder))
+    got = list(read_bag(folder, allow_incomplete=True))
     if mode == "kill":      # flushed explicitly: all but the last three survive
         n = len(items) - 3
     else:                   # the chunks the writer finished on its own survive

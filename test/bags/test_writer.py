@@ -197,16 +197,16 @@ def test_chunks_reach_the_disk_while_the_writer_is_open(tmp_path, plan):
         writer.add_topic(topic, msgtype)
     for topic, msg, log, pub in plan[:40]:
         writer.write(topic, cdr(msg), log, pub)
-    on_disk = list(read_bag(folder))
+    on_disk = list(read_bag(folder, allow_incomplete=True))   # still being written
     assert 0 < len(on_disk) < 40                 # finished chunks only, no buffering
     assert [m.log_time_ns for m in on_disk] == [p[2] for p in plan[:len(on_disk)]]
     writer.flush()
-    assert len(list(read_bag(folder))) == 40
+    assert len(list(read_bag(folder, allow_incomplete=True))) == 40
     writer.close()
     timed = BagWriter(tmp_path / "timed", flush_interval_s=0.05)
     timed.add_topic("/clock", "rosgraph_msgs/msg/Clock")
     timed.write("/clock", serialize_message(Clock()), T0)
     time.sleep(0.06)
     timed.write("/clock", serialize_message(Clock()), T0 + 1)   # interval passed: chunk out
-    assert len(list(read_bag(tmp_path / "timed"))) == 2
+    assert len(list(read_bag(tmp_path / "timed", allow_incomplete=True))) == 2
     timed.close()

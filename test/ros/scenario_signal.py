@@ -36,7 +36,8 @@ def main():
     final_states = 0
     while time.monotonic() < deadline and stats.poll() is None:
         try:
-            final_states = sum(1 for _ in read_bag(out / "bag", topics=["/meteorot/final_state"]))
+            final_states = sum(1 for _ in read_bag(out / "bag", topics=["/meteorot/final_state"],
+                                                        allow_incomplete=True))
         except Exception:
             final_states = 0
         if final_states >= 2:

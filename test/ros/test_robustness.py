@@ -10,6 +10,7 @@ import pytest
 
 from ros_helpers import HERE, TEST_SETTINGS, run_isolated
 from meteorot_ros.cli.run import merged_parameters, write_param_file, _parse_sets
+from meteorot_ros.bags.errors import IncompleteBagError
 from meteorot_ros.bags.reader import bag_info, read_bag
 from meteorot_ros.bags.repair import repair_bag
 from meteorot_ros.ros import conversions as conv
@@ -23,10 +24,10 @@ def _params_file(path, rock, **simulator):
     return write_param_file(merged_parameters([], overrides), path)
 
 
-def _decode_all(bag):
+def _decode_all(bag, allow_incomplete=False):
     from rclpy.serialization import deserialize_message
     n = 0
-    for record in read_bag(bag):
+    for record in read_bag(bag, allow_incomplete=allow_incomplete):
         msg = deserialize_message(record.data, conv.message_class(record.msgtype))
         assert msg is not None
         n += 1
@@ -41,7 +42,8 @@ def test_recorder_signalled_mid_run(signame, tmp_path, ros_env, rock_mesh):
     report = json.loads(result.stdout.strip().splitlines()[-1])
     assert report["final_states_seen_before_signal"] >= 2, report
     bag = tmp_path / "bag"
-    states = [m for m in read_bag(bag, topics=[conv.TOPIC_FINAL_STATE])]
+    states = [m for m in read_bag(bag, topics=[conv.TOPIC_FINAL_STATE],
+                                  allow_incomplete=signame == "KILL")]
     assert 2 <= len(states) < 40, "the signal came mid-run"
     if signame in ("INT", "TERM"):
         # a clean close: footer, summary, metadata.yaml; any reader opens it
@@ -57,9 +59,11 @@ def test_recorder_signalled_mid_run(signame, tmp_path, ros_env, rock_mesh):
     else:
         # killed hard: no footer, but every complete chunk is still readable
         assert report["statistics_status"] == -9, report
-        info = bag_info(bag)
+        with pytest.raises(IncompleteBagError, match="no metadata.yaml.*bag repair"):
+            bag_info(bag)
+        info = bag_info(bag, allow_incomplete=True)
         assert not info.complete
-        n = _decode_all(bag)
+        n = _decode_all(bag, allow_incomplete=True)
         assert n == info.message_count > 0
         repaired = repair_bag(bag)
         assert bag_info(bag).complete, repaired
