@@ -25,6 +25,9 @@ def register(subparsers):
     p.add_argument("--no-clock", action="store_true", help="do not publish /clock")
     p.add_argument("--domain-id", type=int, default=None,
                    help="ROS_DOMAIN_ID (default: the environment's, else a fresh one)")
+    p.add_argument("--allow-incomplete", action="store_true",
+                   help="replay what an incomplete bag holds (with a warning) instead of "
+                        "refusing it")
     p.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
                    help="wait (up to 30 s) until N subscribers match every topic")
     p.set_defaults(func=replay_command)
@@ -37,6 +40,9 @@ def replay_command(args) -> int:
         raise ValueError(f"--rate must be positive, got {args.rate}")
     if not Path(args.bag).exists():
         raise ValueError(f"bag {args.bag}: no such file or folder")
+    from meteorot_ros.cli.bag import require_bag
+    # an incomplete bag is refused (one line, exit 2) before any DDS starts
+    allow = not require_bag(args.bag, args.allow_incomplete, "replay").complete
     claim = None
     domain = args.domain_id
     if domain is None and "ROS_DOMAIN_ID" in os.environ:
@@ -55,7 +61,7 @@ def replay_command(args) -> int:
     player = None
     try:
         player = BagPlayer(args.bag, rate=args.rate, topics=args.topics,
-                           clock=not args.no_clock)
+                           clock=not args.no_clock, allow_incomplete=allow)
         info = player.info
         print(f"meteorot replay: {args.bag}: {info.message_count} messages over "
               f"{info.duration_ns * 1e-9:.1f} s, at rate {args.rate:g} "

@@ -1,7 +1,8 @@
 """`meteorot stats BAG`: the population statistics from a bag alone.
 
 Reads the final-state messages of a recorded bag (a rosbag2 folder or a bare
-.mcap, complete or cut short by a killed recorder), decodes them with the
+.mcap; one cut short by a killed recorder is refused unless
+--allow-incomplete, see `meteorot bag repair`), decodes them with the
 same conversions as the live statistics node and computes the same summary
 (`statistics_node.summarize`, i.e. `core.statistics`), so the numbers equal
 the live ones. No ROS graph is needed.
@@ -24,32 +25,38 @@ def register(subparsers):
     p.add_argument("--n-bootstrap", type=int, default=None,
                    help="bootstrap resamples (default: what the recorder used, else 1000)")
     p.add_argument("--bootstrap-seed", type=int, default=0)
+    p.add_argument("--allow-incomplete", action="store_true",
+                   help="read what an incomplete bag holds (with a warning) instead of "
+                        "refusing it")
     p.set_defaults(func=stats_command)
 
 
-def bag_statistics(bag, *, n_bootstrap=None, seed: int = 0):
-    """(summaries {label: dict}, final states, markers) of a bag."""
-    from meteorot_ros.bags.errors import BagError
+def bag_statistics(bag, *, n_bootstrap=None, seed: int = 0, allow_incomplete: bool = False):
+    """(summaries {label: dict}, final states, markers) of a bag.  An
+    incomplete bag raises IncompleteBagError unless allow_incomplete."""
+    from meteorot_ros.bags.errors import BagError, IncompleteBagError
     from meteorot_ros.ros.statistics_node import final_states_from_bag, summarize
     path = Path(bag)
     if not path.exists():
         raise ValueError(f"bag {bag}: no such file or folder")
     try:
-        states, markers = final_states_from_bag(path)
+        states, markers = final_states_from_bag(path, allow_incomplete=allow_incomplete)
+    except IncompleteBagError:
+        raise
     except BagError as exc:
         raise ValueError(f"bag {bag}: {exc}") from None
     if n_bootstrap is None:
-        n_bootstrap = recorded_bootstrap(path)
+        n_bootstrap = recorded_bootstrap(path, allow_incomplete=allow_incomplete)
     return summarize(states, n_bootstrap=n_bootstrap, seed=seed), states, markers
 
 
-def recorded_bootstrap(bag) -> int:
+def recorded_bootstrap(bag, *, allow_incomplete: bool = False) -> int:
     """n_bootstrap of the last summary the recorder wrote into the bag (else 1000)."""
     from rclpy.serialization import deserialize_message
     from meteorot_ros.bags.reader import read_bag
     from meteorot_ros.ros import conversions as conv
     n = 1000
-    for record in read_bag(bag, topics=[conv.TOPIC_SUMMARY]):
+    for record in read_bag(bag, topics=[conv.TOPIC_SUMMARY], allow_incomplete=allow_incomplete):
         summaries, _ = conv.summary_from_msg(deserialize_message(record.data,
                                                                  conv.DiagnosticArray))
         for values in summaries.values():
@@ -102,17 +109,18 @@ def format_summaries(summaries: dict) -> str:
     return "\n".join(lines) if lines else "  (no final states)"
 
 
-def render_plots(bag, out_dir, *, n_bootstrap=None, seed: int = 0) -> list:
+def render_plots(bag, out_dir, *, n_bootstrap=None, seed: int = 0,
+                 allow_incomplete: bool = False) -> list:
     """The campaign figures (core.plots) of the population in a bag."""
     import pandas as pd
     from meteorot_ros.population import plots
     from meteorot_ros.population import statistics
     from meteorot_ros.ros.statistics_node import final_states_from_bag
-    states, _ = final_states_from_bag(bag)
+    states, _ = final_states_from_bag(bag, allow_incomplete=allow_incomplete)
     if not states:
         return []
     if n_bootstrap is None:
-        n_bootstrap = recorded_bootstrap(bag)
+        n_bootstrap = recorded_bootstrap(bag, allow_incomplete=allow_incomplete)
     states = sorted(states, key=lambda s: (s.meteoroid_id, s.seed))
     frame = pd.DataFrame([s.as_row() for s in states])
     summaries = statistics.summarize_all(states, n_bootstrap=n_bootstrap, seed=seed)
@@ -121,8 +129,14 @@ def render_plots(bag, out_dir, *, n_bootstrap=None, seed: int = 0) -> list:
 
 
 def stats_command(args) -> int:
+    from meteorot_ros.cli.bag import require_bag
+    if not Path(args.bag).exists():
+        raise ValueError(f"bag {args.bag}: no such file or folder")
+    # refused (one line, exit 2) or warned about once; later reads then go on
+    allow = not require_bag(args.bag, args.allow_incomplete, "stats").complete
     summaries, states, markers = bag_statistics(args.bag, n_bootstrap=args.n_bootstrap,
-                                                seed=args.bootstrap_seed)
+                                                seed=args.bootstrap_seed,
+                                                allow_incomplete=allow)
     announced = sum(m.count for m in markers.values())
     print(f"{args.bag}: {len(states)} final states"
           f"{f' of {announced} announced by {len(markers)} simulator(s)' if markers else ''}")
@@ -133,9 +147,9 @@ def stats_command(args) -> int:
         print(f"summary: {args.json}")
     if args.plots:
         paths = render_plots(args.bag, args.plots, n_bootstrap=args.n_bootstrap,
-                             seed=args.bootstrap_seed)
+                             seed=args.bootstrap_seed, allow_incomplete=allow)
         print(f"plots: {', '.join(str(p) for p in paths) or '(none)'}")
     if args.view:
         from meteorot_ros.ros.bag_view import render_bag_view
-        print(f"view: {render_bag_view(args.bag, args.view)}")
+        print(f"view: {render_bag_view(args.bag, args.view, allow_incomplete=allow)}")
     return 0

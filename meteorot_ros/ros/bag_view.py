@@ -17,13 +17,14 @@ from pathlib import Path
 import numpy as np
 
 
-def load_view_data(bag):
+def load_view_data(bag, *, allow_incomplete: bool = False):
     """{meteoroid id: {"markers": [(t, Marker)], "path": (N, 3) positions}}."""
     from rclpy.serialization import deserialize_message
     from meteorot_ros.bags.reader import read_bag
     from meteorot_ros.ros import conversions as conv
     data = {}
-    for record in read_bag(bag, topics=[conv.TOPIC_MARKER, conv.TOPIC_ODOMETRY]):
+    for record in read_bag(bag, topics=[conv.TOPIC_MARKER, conv.TOPIC_ODOMETRY],
+                           allow_incomplete=allow_incomplete):
         if record.topic == conv.TOPIC_MARKER:
             msg = deserialize_message(record.data, conv.Marker)
             entry = data.setdefault(int(msg.id), {"markers": [], "path": []})
@@ -48,13 +49,14 @@ def _triangles(msg, enlarge: float, about=None):
     return centre + enlarge * tri
 
 
-def render_bag_view(bag, path, *, max_meteoroids: int = 12, title: str | None = None) -> Path:
+def render_bag_view(bag, path, *, max_meteoroids: int = 12, title: str | None = None,
+                    allow_incomplete: bool = False) -> Path:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    data = load_view_data(bag)
+    data = load_view_data(bag, allow_incomplete=allow_incomplete)
     ids = sorted(i for i, e in data.items() if e["markers"])[:max_meteoroids]
     if not ids:
         raise ValueError(f"bag {bag}: no /meteorot/marker messages to draw")

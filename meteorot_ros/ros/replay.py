@@ -34,14 +34,16 @@ def _offered_qos(info, topic):
 
 class BagPlayer(Node):
     def __init__(self, bag, *, rate: float = 1.0, topics=None, clock: bool = True,
-                 node_name: str = "meteorot_replay", **kwargs):
+                 node_name: str = "meteorot_replay", allow_incomplete: bool = False,
+                 **kwargs):
         super().__init__(node_name, **kwargs)
         from meteorot_ros.bags.reader import bag_info
         if not rate > 0.0:
             raise ValueError(f"--rate must be positive, got {rate!r}")
         self.bag = bag
         self.rate = float(rate)
-        self.info = bag_info(bag)
+        self.allow_incomplete = allow_incomplete
+        self.info = bag_info(bag, allow_incomplete=allow_incomplete)
         wanted = set(topics) if topics else set(self.info.topics)
         unknown = wanted - set(self.info.topics)
         if unknown:
@@ -78,7 +80,8 @@ class BagPlayer(Node):
         first_log = None
         last_clock = None
         try:
-            for record in read_bag(self.bag, topics=self.topics):
+            for record in read_bag(self.bag, topics=self.topics,
+                                   allow_incomplete=self.allow_incomplete):
                 if stop.is_set():
                     break
                 if first_log is None:

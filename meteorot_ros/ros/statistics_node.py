@@ -294,16 +294,17 @@ class StatisticsNode(Node):
             self.closed = True
 
 
-def final_states_from_bag(path):
+def final_states_from_bag(path, *, allow_incomplete: bool = False):
     """(final states, population_complete markers) recorded in a bag.
 
     The same decoding as the live node (`conversions`), on the bag's bytes.
-    A bag whose recorder died still yields the final states of its complete
-    chunks.
+    A bag whose recorder died raises IncompleteBagError unless
+    allow_incomplete: then it yields the final states of its complete chunks.
     """
     from meteorot_ros.bags.reader import read_bag
     states, markers = {}, {}
-    for record in read_bag(path, topics=[conv.TOPIC_FINAL_STATE]):
+    for record in read_bag(path, topics=[conv.TOPIC_FINAL_STATE],
+                           allow_incomplete=allow_incomplete):
         msg = deserialize_message(record.data, conv.DiagnosticArray)
         if conv.is_population_complete(msg):
             done = conv.population_complete_from_msg(msg)
