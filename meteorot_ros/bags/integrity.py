@@ -68,7 +68,8 @@ def _file_problem(summary: FileSummary) -> str:
     name = summary.path.name
     error = summary.error or ""
     if summary.in_summary:
-        return f"{name} ends inside its summary section or footer (no complete footer)"
+        return (f"{name} ends before its footer (its summary section is cut short or "
+                f"missing)")
     if error.startswith("unreadable record"):
         return (f"{name} has an unreadable record at byte {summary.good_bytes:,} "
                 f"({error}; nothing after it is read, no footer)")
@@ -106,7 +107,7 @@ def check_bag(path: str | os.PathLike) -> BagIntegrity:
         try:
             meta = read_metadata(folder)
         except BagError as exc:
-            problems.append(f"its metadata.yaml is unreadable ({exc})")
+            problems.append(f"its metadata.yaml is unreadable ({' '.join(str(exc).split())})")
     elif not bare:
         problems.append(f"no {METADATA_FILE}")
 
@@ -155,6 +156,7 @@ def check_bag(path: str | os.PathLike) -> BagIntegrity:
 
     if meta is not None and listed is not None:
         problems.extend(_count_problems(meta, summaries, bare))
+    problems = [" ".join(p.split()) for p in problems]       # each fits on the one line
     return BagIntegrity(path=path, files=tuple(files), problems=tuple(problems),
                         readable_messages=readable, lost_bytes=lost, summaries=summaries)
 

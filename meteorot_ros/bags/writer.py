@@ -8,6 +8,14 @@ idempotent, thread-safe and may be called from a Python signal handler:
 when the handler interrupted a ``write()`` of the same thread, the close is
 deferred to the end of that ``write()`` (see ``signals`` for the handlers).
 
+A write that fails (a full disk: ENOSPC, or any OSError) stops the
+recording: the writer closes its file where it is (no summary: the disk is
+full and the MCAP writer is mid-record), writes no metadata.yaml, and raises
+``BagWriteError`` (an OSError) whose one line names the file, the error and
+the messages written; ``write_error`` keeps it and later calls are refused
+with it.  The file's complete chunks are recovered by ``repair_bag``
+(``meteorot bag repair``).  A failure while closing is reported the same way.
+
 Messages cross this module as serialized CDR bytes (what a ``raw=True``
 subscription hands over and ``rclpy.serialization`` produces).
 """
@@ -25,7 +33,7 @@ from typing import Any
 
 from meteorot_ros.bags import message_definitions as msgdefs
 from meteorot_ros.bags.conventions import DEFAULT_CHUNK_SIZE, METADATA_FILE
-from meteorot_ros.bags.errors import BagClosedError, BagError
+from meteorot_ros.bags.errors import BagClosedError, BagError, BagWriteError
 from meteorot_ros.bags.mcap_file import COMPRESSION, McapFile
 from meteorot_ros.bags.metadata import dump_yaml, metadata_dict, write_metadata_file
 from meteorot_ros.bags.qos import parse_qos_yaml
@@ -114,6 +122,7 @@ class BagWriter:
         self._after_close: list = []
         self._closing: int | None = None          # thread inside close()
         self._closed = False
+        self._write_error: BagWriteError | None = None
         self._file = McapFile(self._folder / self._file_name, chunk_size,
                                COMPRESSION[compression], fsync=fsync)
 
@@ -129,6 +138,11 @@ class BagWriter:
     @property
     def closed(self) -> bool:
         return self._closed
+
+    @property
+    def write_error(self) -> BagWriteError | None:
+        """The error that stopped the recording, or None."""
+        return self._write_error
 
     @property
     def topics(self) -> dict[str, str]:
@@ -197,6 +211,8 @@ class BagWriter:
         try:
             with self._lock:
                 if self._closed:
+                    if self._write_error is not None:
+                        raise self._write_error
                     raise BagClosedError(f"bag {str(self._folder)!r} is closed; cannot add "
                                          f"topic {name!r}")
                 existing = self._topics.get(name)
@@ -217,8 +233,11 @@ class BagWriter:
                         type_hash = msgdefs.type_hash(normalized, self._prefixes)
                     except msgdefs.MessageDefinitionError:
                         type_hash = ""
-                schema_id = self._file.schema(normalized, message_definition)
-                channel_id = self._file.channel(name, schema_id, qos_yaml, type_hash)
+                try:
+                    schema_id = self._file.schema(normalized, message_definition)
+                    channel_id = self._file.channel(name, schema_id, qos_yaml, type_hash)
+                except OSError as exc:
+                    raise self._failed(exc, f"adding topic {name!r}") from None
                 self._topics[name] = _Topic(name=name, msgtype=normalized, qos=qos,
                                             qos_yaml=qos_yaml, type_hash=type_hash,
                                             channel_id=channel_id)
@@ -240,6 +259,8 @@ class BagWriter:
         try:
             with self._lock:
                 if self._closed:
+                    if self._write_error is not None:
+                        raise self._write_error
                     raise BagClosedError(f"bag {str(self._folder)!r} is closed; cannot "
                                          f"write to {topic!r}")
                 entry = self._topics.get(topic)
@@ -251,23 +272,53 @@ class BagWriter:
                 seq = entry.sequence if sequence is None else int(sequence)
                 if not 0 <= seq < 2**32:
                     raise BagError(f"sequence {seq} of {topic!r} is not a uint32")
-                self._file.message(entry.channel_id, bytes(data), log_time_ns,
-                                   publish_time_ns, seq)
-                entry.count += 1
-                if self._flush_interval is not None:
-                    now = time.monotonic()
-                    if now - self._last_flush >= self._flush_interval:
-                        self._file.flush()
-                        self._last_flush = now
+                try:
+                    self._file.message(entry.channel_id, bytes(data), log_time_ns,
+                                       publish_time_ns, seq)
+                    entry.count += 1
+                    if self._flush_interval is not None:
+                        now = time.monotonic()
+                        if now - self._last_flush >= self._flush_interval:
+                            self._file.flush()
+                            self._last_flush = now
+                except OSError as exc:
+                    raise self._failed(exc, f"writing to {topic!r}") from None
         finally:
             self._leave(ident)
 
     def flush(self) -> None:
         """Finish the chunk in progress now (it reaches the OS at once)."""
         with self._lock:
+            if self._write_error is not None:
+                raise self._write_error
             if not self._closed:
-                self._file.flush()
+                try:
+                    self._file.flush()
+                except OSError as exc:
+                    raise self._failed(exc, "flushing") from None
                 self._last_flush = time.monotonic()
+
+    def _failed(self, exc: OSError, doing: str, *, closing: bool = False) -> BagWriteError:
+        """Stop recording after a failed write (the lock is held): close the
+        file as it is and build the one-line BagWriteError."""
+        self._closed = True
+        try:
+            self._file.abandon()
+        except OSError:
+            pass
+        target = exc.filename or self.mcap_path
+        reason = exc.strerror or str(exc)
+        code = f"[Errno {exc.errno}] " if exc.errno else ""
+        written = self.message_count
+        what = ("the bag's last chunk, summary or metadata.yaml may be missing"
+                if closing else "recording stopped")
+        error = BagWriteError(
+            f"cannot write bag {str(self._folder)!r}: {code}{reason} ({target}) while "
+            f"{doing}, after {written:,} message{'s' if written != 1 else ''}; {what}; "
+            f"`meteorot bag repair {self._folder}` recovers the messages of its complete "
+            f"chunks", exc, written)
+        self._write_error = error
+        return error
 
     def _metadata(self) -> dict:
         topics = [(TopicInfo(t.name, t.msgtype, t.count, t.qos_yaml, t.type_hash), t.qos)
@@ -308,8 +359,16 @@ class BagWriter:
             self._closing = threading.get_ident()
             try:
                 info = self._metadata()
-                self._file.finish(dump_yaml(info).strip())
-                write_metadata_file(self._folder, info)
+                try:
+                    self._file.finish(dump_yaml(info).strip())
+                except OSError as exc:
+                    raise self._failed(exc, "closing it", closing=True) from None
+                try:
+                    write_metadata_file(self._folder, info)
+                except OSError as exc:
+                    (self._folder / (METADATA_FILE + ".tmp")).unlink(missing_ok=True)
+                    raise self._failed(exc, f"writing {METADATA_FILE}",
+                                       closing=True) from None
             finally:
                 self._closing = None
         then, self._after_close = self._after_close, []

@@ -374,7 +374,8 @@ def _run_composed(param_file, params, args, env) -> int:
         worker.start()
         seen = 0
         deadline = time.monotonic() + args.timeout if args.timeout > 0 else None
-        while not stop.is_set() and not statistics.complete.is_set():
+        while (not stop.is_set() and not statistics.complete.is_set()
+               and statistics.write_error is None):       # a failed recording stops
             executor.spin_once(timeout_sec=0.1)
             done, _ = simulator.progress
             while seen < done:

@@ -126,6 +126,7 @@ class StatisticsNode(Node):
         self._markers_complete_at = None
         self._last_summary_time = 0.0
         self._writer = None
+        self.write_error = None         # the BagWriteError that stopped the recording
         self._bag_topics = set()
         bag_path = values["bag_path"]
         if bag_path:
@@ -176,9 +177,20 @@ class StatisticsNode(Node):
     def _record(self, topic: str, data: bytes, log_ns: int, publish_ns: int):
         if self._writer is None or self.closed:
             return
-        if topic not in self._bag_topics:
-            self._add_bag_topic(topic)
-        self._writer.write(topic, data, log_ns, publish_ns)
+        from meteorot_ros.bags.errors import BagWriteError
+        try:
+            if topic not in self._bag_topics:
+                self._add_bag_topic(topic)
+            self._writer.write(topic, data, log_ns, publish_ns)
+        except BagWriteError as exc:
+            self._recording_failed(exc)
+
+    def _recording_failed(self, exc):
+        """A write failed (a full disk): the writer has closed its file; stop
+        recording, say so in one line; the node then stops (status 1)."""
+        self.write_error = exc
+        self.closed = True
+        self.get_logger().error(str(exc))
 
     def _make_callback(self, topic):
         # two required arguments: rclpy then hands over the MessageInfo
@@ -277,6 +289,8 @@ class StatisticsNode(Node):
                 return
             summaries = self._publish_summary(complete=True)
             self.close_bag()
+            if self.write_error is not None:
+                return                  # not complete: the bag lacks what failed
             path = self.params["summary_file"]
             if path:
                 write_summary_file(path, summaries, counts=self.counts,
@@ -288,9 +302,13 @@ class StatisticsNode(Node):
             self.complete.set()
 
     def close_bag(self):
+        from meteorot_ros.bags.errors import BagWriteError
         with self._lock:
             if self._writer is not None and not self.closed:
-                self._writer.close()
+                try:
+                    self._writer.close()
+                except BagWriteError as exc:
+                    self._recording_failed(exc)
             self.closed = True
 
 
@@ -343,6 +361,8 @@ def run_node(node, stop: threading.Event, executor=None):
             executor.spin_once(timeout_sec=0.1)
             if node.complete.is_set() and node.params["exit_when_complete"]:
                 break
+            if getattr(node, "write_error", None) is not None:
+                break               # recording failed: main() ends with status 1
     finally:
         if own:
             executor.remove_node(node)
