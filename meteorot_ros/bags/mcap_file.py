@@ -67,11 +67,15 @@ class McapFile:
                  fsync: bool = False):
         self.path = path
         self._out = _UnbufferedFile(path, fsync=fsync)
-        self._writer = Writer(self._out, chunk_size=chunk_size, compression=compression,
-                              index_types=IndexType.ALL, use_chunking=True,
-                              use_statistics=True, use_summary_offsets=True,
-                              enable_crcs=True)
-        self._writer.start(profile=PROFILE, library=LIBRARY)
+        try:
+            self._writer = Writer(self._out, chunk_size=chunk_size, compression=compression,
+                                  index_types=IndexType.ALL, use_chunking=True,
+                                  use_statistics=True, use_summary_offsets=True,
+                                  enable_crcs=True)
+            self._writer.start(profile=PROFILE, library=LIBRARY)
+        except BaseException:
+            self._out.close()           # e.g. ENOSPC on the magic: no open file left
+            raise
         self._schemas: dict[str, int] = {}
         self.start_ns = MAX_TIME_NS
         self.end_ns = 0

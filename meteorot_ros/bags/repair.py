@@ -31,7 +31,11 @@ def _rewrite(file: Path, chunk_size: int) -> tuple[FileSummary, Path, McapFile]:
     tmp = file.with_name(file.name + ".repairing")
     if tmp.exists():
         tmp.unlink()
-    out = McapFile(tmp, chunk_size, CompressionType.ZSTD)
+    try:
+        out = McapFile(tmp, chunk_size, CompressionType.ZSTD)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise _no_room(exc, file, tmp) from None
     schema_map: dict[int, int] = {}
     channel_map: dict[int, int] = {}
     schemas: dict[int, Schema] = {}
@@ -54,11 +58,20 @@ def _rewrite(file: Path, chunk_size: int) -> tuple[FileSummary, Path, McapFile]:
 
     try:
         summary = summarise(file, keep)
-    except BaseException:
+    except BaseException as exc:
         out.abandon()
         tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError) and not isinstance(exc, BagError):
+            raise _no_room(exc, file, tmp) from None
         raise
     return summary, tmp, out
+
+
+def _no_room(exc: OSError, file: Path, tmp: Path) -> OSError:
+    """One line for a repair that could not write its copy (a full disk)."""
+    return OSError(exc.errno, f"cannot repair {file}: writing {tmp.name} failed: "
+                              f"{exc.strerror or exc}; {file.name} is left as it was "
+                              f"(the repair needs room for a copy of its readable part)")
 
 
 def repair_bag(path: str | os.PathLike, *, keep_original: bool = True,
@@ -93,9 +106,13 @@ def repair_bag(path: str | os.PathLike, *, keep_original: bool = True,
             lost += summary.lost_bytes
             own: dict[str, tuple[TopicInfo, list]] = {}
             _collect(summary, own)
-            out.finish(dump_yaml(metadata_dict(
-                [(file.name, summary.start, summary.end, summary.count)],
-                list(own.values()), None)).strip())
+            try:
+                out.finish(dump_yaml(metadata_dict(
+                    [(file.name, summary.start, summary.end, summary.count)],
+                    list(own.values()), None)).strip())
+            except OSError as exc:
+                tmp.unlink(missing_ok=True)
+                raise _no_room(exc, file, tmp) from None
             _collect(summary, topics)
             if keep_original:
                 broken = file.with_name(file.name + ".broken")
