@@ -572,10 +572,21 @@ class ResultsStore:
         frame = pd.DataFrame(rows, columns=result_columns())
         target = self.results / batch.filename
         tmp = self.results / f".tmp-{batch.filename}.{os.getpid()}"
-        frame.to_parquet(tmp, index=False, engine="pyarrow")
-        with open(tmp, "rb+") as handle:
-            os.fsync(handle.fileno())
-        os.replace(tmp, target)
+        try:
+            with open(tmp, "wb") as handle:
+                frame.to_parquet(handle, index=False, engine="pyarrow")
+                handle.flush()
+                os.fsync(handle.fileno())
+            os.replace(tmp, target)
+        except OSError as exc:
+            # a full disk: the part is not written; what is checkpointed stays,
+            # and a later run (after space is freed) resumes with this batch
+            tmp.unlink(missing_ok=True)
+            kept = len(self.batches())
+            raise OSError(exc.errno, f"cannot write campaign results {target}: "
+                          f"{exc.strerror or exc}; the {len(rows)} meteoroid(s) of that batch "
+                          f"are not saved, the {kept} part file(s) already written are kept; "
+                          f"free some space and run the campaign again to resume") from None
         _fsync_dir(self.results)
         return target
 

@@ -356,3 +356,61 @@ def test_cli_errors_are_one_line(tmp_path, capsys, small_raw):
     assert err.count("\n") == 1 and "sizes[1]: must be a finite number, got 'big'" in err
     assert main(["report", str(tmp_path)]) == 2
     assert "not a campaign folder" in capsys.readouterr().err
+
+
+def test_full_disk_during_a_campaign_loses_nothing_and_resumes(serial_run, small_raw,
+                                                               tmp_path, monkeypatch):
+    """Part files share a budget of bytes (a short write, then ENOSPC): the
+    error is one line, every part written before stays, and after space is
+    freed the campaign resumes with nothing lost or doubled."""
+    import builtins
+    import errno as errno_mod
+    out, _ = serial_run
+    part_size = max(p.stat().st_size for p in (out / cp.RESULTS_DIR).glob("part-*.parquet"))
+    budget = {"free": 3 * part_size + part_size // 2}    # three parts, then a short write
+
+    class Full:
+        def __init__(self, handle):
+            self._handle = handle
+
+        def write(self, data):
+            n = min(len(data), budget["free"])
+            if n == 0 and len(data):
+                raise OSError(errno_mod.ENOSPC, os.strerror(errno_mod.ENOSPC))
+            budget["free"] -= n
+            return self._handle.write(bytes(memoryview(data).cast("B")[:n]))
+
+        def __getattr__(self, name):
+            return getattr(self._handle, name)
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self._handle.close()
+
+    def limited_open(path, mode="r", *args, **kwargs):
+        handle = builtins.open(path, mode, *args, **kwargs)
+        return Full(handle) if "w" in mode and ".tmp-part-" in str(path) else handle
+
+    monkeypatch.setattr(cp, "open", limited_open, raising=False)
+    target = tmp_path / "full"
+    config = cp.parse_config(small_raw)
+    with pytest.raises(OSError) as caught:
+        cp.run_campaign(config, target, batch_size=1, progress=False)
+    line = str(caught.value)
+    assert caught.value.errno == errno_mod.ENOSPC and "\n" not in line
+    assert "No space left on device" in line and "cannot write campaign results" in line
+    assert "part file(s) already written are kept" in line and "run the campaign again" in line
+    results = target / cp.RESULTS_DIR
+    parts = sorted(results.glob("part-*.parquet"))
+    assert len(parts) == 3, parts
+    assert not list(results.glob(".tmp-*"))
+    for p in parts:
+        assert len(pd.read_parquet(p)) == 1
+    monkeypatch.undo()                          # space freed
+    run = cp.run_campaign(cp.parse_config(small_raw), target, batch_size=1, progress=False)
+    assert run.already_done == 3 and run.simulated == 12 - 3
+    raw = pd.read_parquet(results)
+    assert len(raw) == 12 and not raw.duplicated(["configuration", "index"]).any()
+    pd.testing.assert_frame_equal(_frame(target), _frame(out), check_exact=True)
