@@ -418,8 +418,8 @@ def _run_composed(param_file, params, args, env) -> int:
                 while seen < done:
                     seen += 1
                     progress.record("done")
-                if statistics.complete.is_set():
-                    return True
+                if statistics.complete.is_set() or statistics.write_error is not None:
+                    return True         # done, or the recording failed (status 1)
                 if simulator.done.is_set() and simulator.error is not None:
                     print(f"\nmeteorot run: simulator failed: {simulator.error}",
                           file=sys.stderr)
