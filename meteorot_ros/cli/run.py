@@ -105,6 +105,19 @@ def merged_parameters(configs, overrides) -> dict:
     return params
 
 
+def checked_parameters(params: dict) -> dict:
+    """The merged parameters of a run, every one checked against the nodes'
+    specification (`meteorot_ros.ros.parameters`, ROS-free) and coerced as
+    the nodes read it (an integer for a double is that double); the defaults
+    filled in. ValueError, one line naming the parameter, otherwise."""
+    from meteorot_ros.ros.parameters import check_parameters
+    checked = check_parameters(params)
+    if checked["simulator"]["count"] < 1:
+        raise CommandError(f"parameter simulator.count: {checked['simulator']['count']!r} "
+                           f"is out of range (allowed: at least 1 meteoroid for a run)")
+    return checked
+
+
 def _parse_sets(items) -> dict:
     out = {}
     for item in items:
@@ -156,13 +169,16 @@ def run_command(args) -> int:
     out = Path(args.output or Path("runs") / time.strftime("run-%Y%m%d-%H%M%S"))
     if (out / "bag").exists():
         raise CommandError(f"--output {out}: already holds a bag (choose a new folder)")
-    out.mkdir(parents=True, exist_ok=True)
     stats = overrides.setdefault("statistics", {})
     stats.update(bag_path=str((out / "bag").resolve()),
                  summary_file=str((out / "summary.json").resolve()),
                  shards=int(args.shards), exit_when_complete=True)
     params = merged_parameters(args.config, overrides)
     params["simulator"]["exit_when_done"] = True
+    # every parameter checked (and coerced as the nodes read it) before the run
+    # folder exists or any process starts
+    params = checked_parameters(params)
+    out.mkdir(parents=True, exist_ok=True)
     param_file = write_param_file(params, out / "params.yaml")
 
     from meteorot_ros.ros import dds

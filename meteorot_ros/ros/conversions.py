@@ -40,6 +40,9 @@ from visualization_msgs.msg import Marker
 
 from meteorot_ros.physics.final_state import FinalState, Outcome
 from meteorot_ros.physics.spin import rotate
+from meteorot_ros.ros.topics import (SIMULATOR_TOPICS, TOPIC_CLOCK,  # noqa: F401
+                                     TOPIC_FINAL_STATE, TOPIC_INERTIA, TOPIC_MARKER,
+                                     TOPIC_ODOMETRY, TOPIC_SUMMARY, TOPIC_WRENCH)
 
 COMET_FRAME = "comet"
 METEOROID_FRAME_PREFIX = "meteoroid_"
@@ -47,15 +50,8 @@ MARKER_NAMESPACE = "meteoroid"
 POPULATION_COMPLETE = "population_complete"
 SUMMARY_PREFIX = "meteorot/"
 
-# topic -> message type, the streams of the ROS interface (docs/ros-interface.md)
-TOPIC_FINAL_STATE = "/meteorot/final_state"
-TOPIC_ODOMETRY = "/meteorot/odometry"
-TOPIC_WRENCH = "/meteorot/wrench"
-TOPIC_INERTIA = "/meteorot/inertia"
-TOPIC_MARKER = "/meteorot/marker"
-TOPIC_SUMMARY = "/meteorot/summary"
-TOPIC_CLOCK = "/clock"
-
+# topic -> message type, the streams of the ROS interface (docs/ros-interface.md);
+# the names (and SIMULATOR_TOPICS) live in the ROS-free `topics`
 TOPIC_TYPES = {
     TOPIC_FINAL_STATE: DiagnosticArray,
     TOPIC_ODOMETRY: Odometry,
@@ -65,9 +61,6 @@ TOPIC_TYPES = {
     TOPIC_CLOCK: Clock,
     TOPIC_SUMMARY: DiagnosticArray,
 }
-# the simulator's streams, which the statistics node records
-SIMULATOR_TOPICS = (TOPIC_FINAL_STATE, TOPIC_INERTIA, TOPIC_ODOMETRY, TOPIC_WRENCH,
-                    TOPIC_MARKER, TOPIC_CLOCK)
 
 
 def type_name(msg_class) -> str:

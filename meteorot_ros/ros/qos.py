@@ -25,8 +25,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPro
                        ReliabilityPolicy)
 
 from meteorot_ros.ros import conversions as conv
-
-TRAJECTORY_DEPTH = 1000
+from meteorot_ros.ros.topics import TRAJECTORY_DEPTH
 
 
 def final_state_qos() -> QoSProfile:

@@ -30,102 +30,21 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import rclpy
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType, SetParametersResult)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy._rclpy_pybind11 import RCLError
 
 from meteorot_ros.ros import conversions as conv
+from meteorot_ros.ros import parameters
 from meteorot_ros.ros import qos as qos_mod
 from meteorot_ros.ros import runtime
 
 NODE_NAME = "simulator"
 
 
-def _descriptor(description, kind, *, read_only=True, int_range=None, float_range=None,
-                choices=None):
-    text = description + (f" (one of: {', '.join(choices)})" if choices else "")
-    d = ParameterDescriptor(description=text, type=kind, read_only=read_only)
-    if int_range is not None:
-        d.integer_range = [IntegerRange(from_value=int(int_range[0]),
-                                        to_value=int(int_range[1]), step=1)]
-    if float_range is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=float(float_range[0]),
-                                                     to_value=float(float_range[1]),
-                                                     step=0.0)]
-    return d
-
-
-def _gas_names():
-    try:
-        from meteorot_ros.physics.gas import GAS_MODEL_NAMES
-        return tuple(GAS_MODEL_NAMES)
-    except ImportError:
-        return ("M2002-050", "M2002-002", "J1995-100")
-
-
-INTERACTIONS = ("specular", "diffuse")
-D, I, S, B, SA = (ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_INTEGER,
-                  ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_BOOL,
-                  ParameterType.PARAMETER_STRING_ARRAY)
-
-PARAMETERS = {
-    "gas_model": ("M2002-050", _descriptor("gas ejection model", S, choices=_gas_names())),
-    "interaction": ("diffuse", _descriptor("gas-surface interaction", S, choices=INTERACTIONS)),
-    "size": (0.01, _descriptor("meteoroid size D, equal-volume diameter [m]", D,
-                               float_range=(1e-5, 10.0))),
-    "density": (1600.0, _descriptor("bulk density [kg m^-3]", D, float_range=(1.0, 2.0e4))),
-    "shadowing": (True, _descriptor("facet self-shadowing", B)),
-    "comet": ("encke", _descriptor("comet preset", S, choices=("encke",))),
-    "shape_sets": (["clay", "fragments", "gravel"], _descriptor(
-        "shape sets to draw meteoroids from (folders of shapes_directory)", SA)),
-    "shapes_directory": ("", _descriptor(
-        "folder holding the shape sets (empty: the package's shapes/)", S)),
-    "shape": ("", _descriptor(
-        "one mesh file for every meteoroid instead of the shape sets (empty: shape sets)", S)),
-    "count": (10, _descriptor("number of meteoroids this simulator integrates", I,
-                              int_range=(0, 100_000_000))),
-    "first_index": (0, _descriptor(
-        "population index (and meteoroid id) of the first meteoroid: shards use "
-        "disjoint index ranges of one population", I, int_range=(0, 2**31 - 1))),
-    "configuration": (0, _descriptor(
-        "configuration index c of the campaign this population reproduces: meteoroid i "
-        "draws from SeedSequence(seed, spawn_key=(c, i)); its id is c * 10^7 + i", I,
-        int_range=(0, 200))),
-    "seed": (1, _descriptor("campaign seed; meteoroid i derives from (seed, i)", I,
-                            int_range=(0, 2**31 - 1))),
-    "sample_interval": (60.0, _descriptor(
-        "simulation time between trajectory samples [s] (0: no trajectory streams)", D,
-        float_range=(0.0, 1.0e7))),
-    "marker_every": (10, _descriptor("publish a Marker every N trajectory samples (0: never)",
-                                     I, int_range=(0, 1_000_000))),
-    "marker_triangles": (200, _descriptor("facets of the decimated marker mesh", I,
-                                          int_range=(4, 100_000))),
-    "max_publish_rate": (2000.0, _descriptor(
-        "cap on messages per second of wall clock over all trajectory streams", D,
-        read_only=False, float_range=(1.0, 1.0e6))),
-    "trajectory_depth": (qos_mod.TRAJECTORY_DEPTH, _descriptor(
-        "KEEP_LAST depth of the trajectory streams", I, int_range=(1, 1_000_000))),
-    "workers": (1, _descriptor("integrator processes (1: in this process)", I,
-                               int_range=(1, 256))),
-    "publish_clock": (True, _descriptor("publish /clock (sim time)", B)),
-    "wait_for_subscribers": (1, _descriptor(
-        "wait for this many final-state subscribers before starting (0: do not wait)", I,
-        int_range=(0, 1000))),
-    "subscriber_timeout": (60.0, _descriptor(
-        "seconds to wait for them before refusing to start", D, float_range=(0.0, 86400.0))),
-    "ack_timeout": (60.0, _descriptor(
-        "seconds to wait at the end for every reliable subscriber to acknowledge", D,
-        float_range=(0.0, 86400.0))),
-    "rtol": (0.0, _descriptor(
-        "relative tolerance of the integrator's step control (0: its default)", D,
-        float_range=(0.0, 1e-2))),
-    "max_time": (0.0, _descriptor(
-        "flight time limit [s] (0: the integrator's default)", D, float_range=(0.0, 1e12))),
-    "max_steps": (0, _descriptor("step limit (0: the integrator's default)", I,
-                                 int_range=(0, 2**62))),
-    "exit_when_done": (True, _descriptor("end the node after the population", B)),
-}
+# the parameters, declared from the ROS-free specification (ros/parameters.py):
+# name -> (default, ParameterDescriptor)
+PARAMETERS = parameters.declarations(NODE_NAME)
 
 
 @dataclass
@@ -142,23 +61,7 @@ class MemberResult:
 
 def validate(values: dict) -> None:
     """Refuse bad values with a message that names the parameter."""
-    if values["gas_model"] not in _gas_names():
-        raise ValueError(f"parameter 'gas_model': {values['gas_model']!r} is not one of "
-                         f"{', '.join(_gas_names())}")
-    if values["interaction"] not in INTERACTIONS:
-        raise ValueError(f"parameter 'interaction': {values['interaction']!r} is not one of "
-                         f"{', '.join(INTERACTIONS)}")
-    for name in ("size", "density"):
-        if not (math.isfinite(values[name]) and values[name] > 0.0):
-            raise ValueError(f"parameter {name!r} must be positive, got {values[name]!r}")
-    if values["shape"]:
-        if not Path(values["shape"]).is_file():
-            raise ValueError(f"parameter 'shape': no such mesh file {values['shape']!r}")
-    elif not values["shape_sets"]:
-        raise ValueError("parameter 'shape_sets' is empty and no 'shape' is given")
-    if values["shapes_directory"] and not Path(values["shapes_directory"]).is_dir():
-        raise ValueError(f"parameter 'shapes_directory': no such folder "
-                         f"{values['shapes_directory']!r}")
+    parameters.check_simulator(values)
 
 
 # --- the population: meteoroid i from (seed, configuration, i) ----------------------

@@ -21,60 +21,22 @@ from __future__ import annotations
 import sys
 import threading
 import time
-from pathlib import Path
 
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType)
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 
 from meteorot_ros.population.summaries import summarize, write_summary_file
 from meteorot_ros.ros import conversions as conv
+from meteorot_ros.ros import parameters
 from meteorot_ros.ros import qos as qos_mod
 from meteorot_ros.ros import runtime
 
 NODE_NAME = "statistics"
 
 
-def _descriptor(description, kind, *, read_only=True, int_range=None, float_range=None):
-    d = ParameterDescriptor(description=description, type=kind, read_only=read_only)
-    if int_range is not None:
-        d.integer_range = [IntegerRange(from_value=int_range[0], to_value=int_range[1], step=1)]
-    if float_range is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=float(float_range[0]),
-                                                     to_value=float(float_range[1]), step=0.0)]
-    return d
-
-
-PARAMETERS = {
-    # name: (default, descriptor)
-    "bag_path": ("", _descriptor(
-        "folder of the rosbag2 bag to record (created; must not exist); empty: "
-        "do not record", ParameterType.PARAMETER_STRING)),
-    "summary_file": ("", _descriptor(
-        "JSON file for the final summary (empty: none)", ParameterType.PARAMETER_STRING)),
-    "shards": (1, _descriptor(
-        "number of simulators (population_complete markers) that make the population",
-        ParameterType.PARAMETER_INTEGER, int_range=(1, 100000))),
-    "summary_period": (2.0, _descriptor(
-        "seconds between summaries while results arrive",
-        ParameterType.PARAMETER_DOUBLE, read_only=False, float_range=(0.05, 3600.0))),
-    "drain_timeout": (10.0, _descriptor(
-        "seconds to wait, once every marker is in, for trajectory messages still in "
-        "flight", ParameterType.PARAMETER_DOUBLE, float_range=(0.0, 3600.0))),
-    "exit_when_complete": (True, _descriptor(
-        "end the node once the population is complete and the bag is closed",
-        ParameterType.PARAMETER_BOOL)),
-    "n_bootstrap": (1000, _descriptor(
-        "bootstrap resamples for the statistical error of every median",
-        ParameterType.PARAMETER_INTEGER, int_range=(0, 1000000))),
-    "bootstrap_seed": (0, _descriptor(
-        "seed of the bootstrap generator (same input, same errors)",
-        ParameterType.PARAMETER_INTEGER, int_range=(0, 2**31 - 1))),
-    "topics": (list(conv.SIMULATOR_TOPICS), _descriptor(
-        "topics to record (standard types, see docs/ros-interface.md)",
-        ParameterType.PARAMETER_STRING_ARRAY)),
-}
+# the parameters, declared from the ROS-free specification (ros/parameters.py):
+# name -> (default, ParameterDescriptor)
+PARAMETERS = parameters.declarations(NODE_NAME)
 
 
 class StatisticsNode(Node):
@@ -123,14 +85,7 @@ class StatisticsNode(Node):
 
     @staticmethod
     def _validate(values):
-        unknown = [t for t in values["topics"] if t not in conv.TOPIC_TYPES]
-        if unknown:
-            raise ValueError(f"parameter 'topics': unknown topic(s) {', '.join(unknown)} "
-                             f"(known: {', '.join(conv.TOPIC_TYPES)})")
-        if conv.TOPIC_FINAL_STATE not in values["topics"]:
-            raise ValueError(f"parameter 'topics' must include {conv.TOPIC_FINAL_STATE}")
-        if values["bag_path"] and Path(values["bag_path"]).exists():
-            raise ValueError(f"parameter 'bag_path': {values['bag_path']} already exists")
+        parameters.check_statistics(values)
 
     # --- recording -------------------------------------------------------------
 
