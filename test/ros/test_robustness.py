@@ -147,10 +147,20 @@ def test_no_final_state_is_lost_in_a_burst(tmp_path, ros_env, rock_mesh):
     assert summary["counts"][conv.TOPIC_FINAL_STATE] == n + 1
 
 
-def test_meteorot_run_reports_a_refused_parameter(tmp_path, ros_env, rock_mesh):
+def test_meteorot_run_reports_a_mesh_the_simulator_refuses(tmp_path, ros_env):
+    """What `meteorot run` cannot check before the start (a mesh file that
+    exists but is no closed body: the simulator reads it) is still reported:
+    status 1 and the simulator's line naming the parameter and the file.
+    (Bad parameter values are refused before anything starts:
+    test/cli/test_run_parameters.py.)"""
+    import numpy as np
+    import trimesh
     from ros_helpers import meteorot_run
+    mesh = trimesh.creation.icosphere(subdivisions=2)
+    mesh.update_faces(np.arange(len(mesh.faces)) > 2)
+    broken = tmp_path / "broken_rock.stl"
+    mesh.export(broken)
     with pytest.raises(AssertionError) as failure:
-        meteorot_run(tmp_path / "run", ros_env, rock_mesh, "--set=simulator.interaction=sticky",
-                     timeout=90)
+        meteorot_run(tmp_path / "run", ros_env, broken, timeout=90)
     text = str(failure.value)
-    assert "-> 1" in text and "parameter 'interaction'" in text and "sticky" in text
+    assert "-> 1" in text and "shape" in text and "broken_rock.stl" in text, text
