@@ -22,6 +22,10 @@ REPO = Path(__file__).resolve().parents[1]
 ROS_FREE = ("meteorot_ros.physics", "meteorot_ros.shape_library", "meteorot_ros.population",
             "meteorot_ros.bags", "meteorot_ros.resources", "meteorot_ros.benchmark")
 ROS_LAYERS = ("meteorot_ros.ros", "meteorot_ros.cli")   # may import rclpy
+# modules of the ROS layers that the `meteorot run` parent uses before it starts
+# a node, and so must not import rclpy either
+ROS_FREE_IN_ROS_LAYERS = ("meteorot_ros.ros.topics", "meteorot_ros.ros.parameters",
+                          "meteorot_ros.ros.dds", "meteorot_ros.cli.run")
 BLOCKED = ("rclpy", "geometry_msgs", "nav_msgs", "std_msgs", "builtin_interfaces",
            "diagnostic_msgs", "visualization_msgs", "rosgraph_msgs", "rcl_interfaces")
 
@@ -108,6 +112,32 @@ def test_ros_free_modules_import_without_rclpy():
     assert result["errors"] == {}, "\n".join(f"{k}:\n{v}" for k, v in result["errors"].items())
     assert result["attempts"] == [], "imports of blocked names (name, while importing)"
     assert result["leaked"] == []
+
+
+CHECK_PARAMETERS = BLOCKER + textwrap.dedent("""
+    import importlib
+    for name in {modules!r}:
+        CURRENT[0] = name
+        importlib.import_module(name)
+    from meteorot_ros.cli.run import checked_parameters, merged_parameters
+    checked = checked_parameters(merged_parameters([], {{"simulator": {{"size": 1}}}}))
+    assert checked["simulator"]["size"] == 1.0
+    try:
+        checked_parameters({{"simulator": {{"size": -3}}}})
+    except ValueError as exc:
+        assert "simulator.size" in str(exc), exc
+    else:
+        raise AssertionError("size -3 accepted")
+    assert not ATTEMPTS, ATTEMPTS
+    assert not [m for m in sys.modules if m.split(".")[0] in BLOCKED]
+    print("ok")
+""")
+
+
+def test_meteorot_run_checks_parameters_without_rclpy():
+    out = run_child(CHECK_PARAMETERS.format(blocked=BLOCKED, repo=str(REPO),
+                                            modules=ROS_FREE_IN_ROS_LAYERS))
+    assert out.stdout.strip() == "ok", out.stderr
 
 
 def test_a_bag_is_written_and_read_without_rclpy():

@@ -164,3 +164,22 @@ def test_meteorot_run_reports_a_mesh_the_simulator_refuses(tmp_path, ros_env):
         meteorot_run(tmp_path / "run", ros_env, broken, timeout=90)
     text = str(failure.value)
     assert "-> 1" in text and "shape" in text and "broken_rock.stl" in text, text
+
+
+def test_meteorot_run_reads_an_integer_for_a_double(tmp_path, ros_env, rock_mesh):
+    """`--set simulator.sample_interval=120` (an integer, which the node's
+    DOUBLE parameter would refuse as "expecting type DOUBLE") and rtol=1e-6
+    (a string to YAML 1.1) are the doubles 120.0 and 1e-6: written so into
+    params.yaml, and the run completes."""
+    import yaml
+    from ros_helpers import meteorot_run
+    out = tmp_path / "run"
+    meteorot_run(out, ros_env, rock_mesh, "--set=simulator.sample_interval=120",
+                 "--set=simulator.rtol=1e-6", "--set=statistics.n_bootstrap=10", count=1,
+                 timeout=150)
+    written = yaml.safe_load((out / "params.yaml").read_text())["/**/simulator"]
+    assert written["ros__parameters"]["sample_interval"] == 120.0
+    assert type(written["ros__parameters"]["sample_interval"]) is float
+    assert written["ros__parameters"]["rtol"] == 1e-6
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["meteoroids"] == 1
