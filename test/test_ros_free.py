@@ -21,7 +21,8 @@ REPO = Path(__file__).resolve().parents[1]
 
 ROS_FREE = ("meteorot_ros.physics", "meteorot_ros.shape_library", "meteorot_ros.population",
             "meteorot_ros.bags", "meteorot_ros.resources", "meteorot_ros.benchmark")
-ROS_LAYERS = ("meteorot_ros.ros", "meteorot_ros.cli")   # may import rclpy
+ROS_LAYERS = ("meteorot_ros.ros", "meteorot_ros.cli",   # may import rclpy
+              "meteorot_ros.testing")   # bag-diff: decodes bags with rclpy (its compare is ROS-free)
 BLOCKED = ("rclpy", "geometry_msgs", "nav_msgs", "std_msgs", "builtin_interfaces",
            "diagnostic_msgs", "visualization_msgs", "rosgraph_msgs", "rcl_interfaces")
 
@@ -112,4 +113,18 @@ def test_ros_free_modules_import_without_rclpy():
 
 def test_a_bag_is_written_and_read_without_rclpy():
     out = run_child(BAG_ROUND_TRIP.format(blocked=BLOCKED, repo=str(REPO)))
+    assert out.stdout.strip() == "ok", out.stderr
+
+
+def test_the_bag_diff_comparison_is_ros_free():
+    """meteorot_ros.testing decodes bags with rclpy when asked to, but the
+    package and its comparison module (plain data in, report out) import
+    without it."""
+    code = BLOCKER.format(blocked=BLOCKED, repo=str(REPO)) + textwrap.dedent("""
+        import meteorot_ros.testing, meteorot_ros.testing.compare, meteorot_ros.testing.sources
+        assert not ATTEMPTS, ATTEMPTS
+        assert not [m for m in sys.modules if m.split(".")[0] in BLOCKED]
+        print("ok")
+    """)
+    out = run_child(code)
     assert out.stdout.strip() == "ok", out.stderr

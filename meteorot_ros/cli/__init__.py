@@ -25,6 +25,7 @@ SUBCOMMAND_MODULES = (
     "run",
     "stats",
     "replay",
+    "bag_diff",
 )
 
 
