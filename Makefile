@@ -14,7 +14,7 @@ STAMP  := $(VENV)/.installed
 export AMENT_PREFIX_PATH := $(abspath $(VENV))
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
-.PHONY: venv run test test-all bench shapes clean
+.PHONY: venv run test test-all bench shapes golden-bag clean
 
 $(STAMP): setup.py package.xml
 	$(PYTHON) -m venv $(VENV)
@@ -35,6 +35,12 @@ test-all: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m meteorot_ros.cli bench --out bench.json
+
+# the reference bag of test/ros/test_golden_bag.py: one `meteorot run` of the
+# test population (4 meteoroids, seed 7); rerun only after a deliberate
+# change of the physics or the streams, and say so in the commit
+golden-bag: $(STAMP)
+	$(PY) test/ros/make_golden_bag.py test/data/golden_bag
 
 clean:
 	rm -rf build install log out .pytest_cache

@@ -377,7 +377,8 @@ class DiffReport:
         # meteoroids
         n = len(self.meteoroids)
         bad = sorted((m for m in self.meteoroids if not m.agree), key=lambda m: -m.worst_rel)
-        state = "agree" if self.meteoroids_agree else "DIFFER"
+        judged = self.mode != "population"
+        state = _state(self.meteoroids_agree, judged)
         lines.append(f"final states: {state}: {n - len(bad)} of {n} matched meteoroids identical"
                      f"{'' if self.tolerances.exact else ' within tolerance'}"
                      f" ({', '.join(EXCLUDED_FIELDS)} excluded: not reproducible)")
@@ -402,7 +403,7 @@ class DiffReport:
                                                            if self.notes else "none") + ")")
         else:
             tbad = [t for t in self.trajectories if not t.agree]
-            state = "agree" if self.trajectories_agree else "DIFFER"
+            state = _state(self.trajectories_agree, judged)
             samples = sum(t.n_matched for t in self.trajectories)
             lines.append(f"trajectories: {state}: {len(self.trajectories) - len(tbad)} of "
                          f"{len(self.trajectories)} meteoroids, {samples} samples matched by stamp")
@@ -418,7 +419,7 @@ class DiffReport:
         if self.topics is not None:
             tbad = [t for t in self.topics if not t.agree]
             payloads = any(t.payloads_compared for t in self.topics)
-            lines.append(f"topics: {'agree' if not tbad else 'DIFFER'}: "
+            lines.append(f"topics: {_state(not tbad, judged)}: "
                          f"{len(self.topics) - len(tbad)} of {len(self.topics)} with equal counts"
                          f"{' and byte-identical payloads' if payloads else ''}")
             for t in tbad:
@@ -426,7 +427,7 @@ class DiffReport:
                          f"{t.first_differing_index}" if t.payloads_differing else "")
                 lines.append(f"  {t.topic}: {t.reference_count} -> {t.candidate_count}{extra}")
         # population
-        state = "agree" if self.population_agrees else "DIFFER"
+        state = _state(self.population_agrees, not judged)
         zs = [s for s in self.statistics if not math.isnan(s.z)]
         lines.append(f"population: {state} ({len(self.statistics)} statistics, max "
                      f"{max((s.z for s in zs), default=0.0):.2g} sigma, limit {self.z_max:g}; "
@@ -436,8 +437,8 @@ class DiffReport:
         for s in sorted(zs, key=lambda s: -s.z)[:3]:
             if s.z == 0.0:
                 break
-            lines.append(f"  {s.name}: {_v(s.reference)} +- {_v(s.reference_err)} -> "
-                         f"{_v(s.candidate)} +- {_v(s.candidate_err)} ({s.z:.2g} sigma)")
+            lines.append(f"  {s.name}: {s.reference:.4g} +- {s.reference_err:.2g} -> "
+                         f"{s.candidate:.4g} +- {s.candidate_err:.2g} ({s.z:.2g} sigma)")
         if self.ks:
             lines.append("  KS: " + ", ".join(
                 f"{k.quantity} D={k.statistic:.3g} p={k.p_value:.3g}" for k in self.ks))
@@ -445,6 +446,12 @@ class DiffReport:
             lines.append(f"note: {note}")
         lines.append(f"verdict: {'AGREE' if self.agree else 'DIFFER'}")
         return "\n".join(lines)
+
+
+def _state(agree: bool, judged: bool) -> str:
+    if agree:
+        return "agree"
+    return "DIFFER" if judged else "differ (reported, not judged in this mode)"
 
 
 def _tol_text(t: Tolerances) -> str:
