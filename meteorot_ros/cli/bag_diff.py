@@ -65,7 +65,6 @@ def parse_tolerances(atol: float, rtol: float, specs):
 
 def bag_diff_command(args) -> int:
     from meteorot_ros.testing import bag_diff
-    from meteorot_ros.testing.compare import _jsonable  # noqa: F401  (JSON of nan/inf)
     tolerances = parse_tolerances(args.atol, args.rtol, args.tolerance)
     if args.n_bootstrap is not None and args.n_bootstrap < 1:
         raise ValueError(f"--n-bootstrap must be >= 1, got {args.n_bootstrap}")
