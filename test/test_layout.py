@@ -22,7 +22,8 @@ ALLOWED = {
     "population": {"physics", "shape_library", "resources"},
     "benchmark": {"physics", "shape_library"},
     "ros": {"physics", "shape_library", "population", "bags", "resources"},
-    "cli": {"physics", "shape_library", "population", "bags", "ros", "resources", "benchmark"},
+    "testing": {"physics", "population", "bags", "ros"},
+    "cli": {"physics", "shape_library", "population", "bags", "ros", "resources", "benchmark", "testing"},
 }
 MAX_MODULE_LINES = 500
 MAX_FUNCTION_LINES = 80

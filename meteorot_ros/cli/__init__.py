@@ -26,6 +26,7 @@ SUBCOMMAND_MODULES = (
     "stats",
     "replay",
     "bag",
+    "bag_diff",
 )
 
 
