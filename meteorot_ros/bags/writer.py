@@ -169,6 +169,14 @@ class BagWriter:
         return f"BagWriter({str(self._folder)!r}, {state}, {self.message_count} messages)"
 
     # -- writing
+    def _check_open(self, what: str) -> None:
+        """Refuse `what` on a closed bag: with the write error that closed it,
+        else BagClosedError. Called with the lock held."""
+        if self._closed:
+            if self._write_error is not None:
+                raise self._write_error
+            raise BagClosedError(f"bag {str(self._folder)!r} is closed; cannot {what}")
+
     def _enter(self) -> int:
         ident = threading.get_ident()
         self._writing.add(ident)
@@ -210,11 +218,7 @@ class BagWriter:
         ident = self._enter()
         try:
             with self._lock:
-                if self._closed:
-                    if self._write_error is not None:
-                        raise self._write_error
-                    raise BagClosedError(f"bag {str(self._folder)!r} is closed; cannot add "
-                                         f"topic {name!r}")
+                self._check_open(f"add topic {name!r}")
                 existing = self._topics.get(name)
                 if existing is not None:
                     if existing.msgtype != normalized:
@@ -258,11 +262,7 @@ class BagWriter:
         ident = self._enter()
         try:
             with self._lock:
-                if self._closed:
-                    if self._write_error is not None:
-                        raise self._write_error
-                    raise BagClosedError(f"bag {str(self._folder)!r} is closed; cannot "
-                                         f"write to {topic!r}")
+                self._check_open(f"write to {topic!r}")
                 entry = self._topics.get(topic)
                 if entry is None:
                     known = ", ".join(sorted(self._topics)) or "none"

@@ -187,6 +187,23 @@ def rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
     dy[14], dy[15], dy[16] = _to_comet(y, m1, m2, m3)
 
 
+@njit(cache=True, inline="always")
+def _stage_sum(y, h, weights, K, stages, out):
+    """out = y + h sum_k weights[k] K[k] over the first `stages` rows of K,
+    skipping zero weights (the tableau's 16 zeros below the diagonal, 4 of
+    the 12 solution weights); the inner loop runs over the state vector."""
+    n = y.shape[0]
+    for j in range(n):
+        out[j] = 0.0
+    for k in range(stages):
+        a = weights[k]
+        if a != 0.0:
+            for j in range(n):
+                out[j] += a * K[k, j]
+    for j in range(n):
+        out[j] = y[j] + h * out[j]
+
+
 @njit(cache=True)
 def _rk_step(y, f0, h, K, y_new, scratch, A, B, C,
              table, column, size, mass, inertia, mu, nucleus_radius,
@@ -194,33 +211,16 @@ def _rk_step(y, f0, h, K, y_new, scratch, A, B, C,
     """One DOP853 step from (y, f0) with step h; K[-1] = f(y_new) (FSAL).
 
     Stage sums skip the tableau's zero coefficients (50 of 66 below the
-    diagonal are non-zero, 8 of 12 weights) and run over the state vector
-    in the inner loop.
+    diagonal are non-zero, 8 of 12 weights): `_stage_sum`.
     """
     n = y.shape[0]
     for j in range(n):
         K[0, j] = f0[j]
     for s in range(1, N_STAGES):
-        for j in range(n):
-            scratch[j] = 0.0
-        for k in range(s):
-            a = A[s, k]
-            if a != 0.0:
-                for j in range(n):
-                    scratch[j] += a * K[k, j]
-        for j in range(n):
-            scratch[j] = y[j] + h * scratch[j]
+        _stage_sum(y, h, A[s], K, s, scratch)
         rhs(scratch, table, column, size, mass, inertia, mu, nucleus_radius,
             production_flux, u_max, speed, log_density, K[s])
-    for j in range(n):
-        y_new[j] = 0.0
-    for k in range(N_STAGES):
-        b = B[k]
-        if b != 0.0:
-            for j in range(n):
-                y_new[j] += b * K[k, j]
-    for j in range(n):
-        y_new[j] = y[j] + h * y_new[j]
+    _stage_sum(y, h, B, K, N_STAGES, y_new)
     rhs(y_new, table, column, size, mass, inertia, mu, nucleus_radius,
         production_flux, u_max, speed, log_density, K[N_STAGES])
 

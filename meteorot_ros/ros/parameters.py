@@ -176,6 +176,20 @@ def declarations(node: str) -> dict:
     return {name: (p.fresh_default(), ros_descriptor(p)) for name, p in NODES[node].items()}
 
 
+def declare(ros_node, declared: dict) -> dict:
+    """Declare every (default, descriptor) of `declared` (see `declarations`)
+    on `ros_node`; returns {name: value}. A value that ROS refuses (out of
+    range, wrong type) is a ValueError naming the parameter."""
+    values = {}
+    for name, (default, descriptor) in declared.items():
+        try:
+            ros_node.declare_parameter(name, default, descriptor)
+        except Exception as exc:       # rclpy's own exceptions: name the parameter
+            raise ValueError(f"parameter {name!r}: {exc}") from None
+        values[name] = ros_node.get_parameter(name).value
+    return values
+
+
 def defaults(node: str) -> dict:
     return {name: p.fresh_default() for name, p in NODES[node].items()}
 

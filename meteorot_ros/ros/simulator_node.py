@@ -152,13 +152,7 @@ class RateLimiter:
 class SimulatorNode(Node):
     def __init__(self, *, node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, **kwargs)
-        values = {}
-        for name, (default, descriptor) in PARAMETERS.items():
-            try:
-                self.declare_parameter(name, default, descriptor)
-            except Exception as exc:       # out of range, wrong type: name it
-                raise ValueError(f"parameter {name!r}: {exc}") from None
-            values[name] = self.get_parameter(name).value
+        values = parameters.declare(self, PARAMETERS)
         validate(values)
         try:
             _context(values)                # shapes, gas model, orbit: refuse them now

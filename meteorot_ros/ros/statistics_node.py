@@ -42,13 +42,7 @@ PARAMETERS = parameters.declarations(NODE_NAME)
 class StatisticsNode(Node):
     def __init__(self, *, node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, **kwargs)
-        values = {}
-        for name, (default, descriptor) in PARAMETERS.items():
-            try:
-                self.declare_parameter(name, default, descriptor)
-            except Exception as exc:
-                raise ValueError(f"parameter {name!r}: {exc}") from None
-            values[name] = self.get_parameter(name).value
+        values = parameters.declare(self, PARAMETERS)
         self._validate(values)
         self.params = values
         self._lock = threading.RLock()
