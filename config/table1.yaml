@@ -26,6 +26,7 @@ shapes:
   sets: [clay, fragments, gravel]   # drawn uniformly over all 36 shapes
   directory: null                   # null: the package's shapes/
 shadowing: true
+release_measure: time             # time | true_anomaly (the paper's reading; the tables in docs/ were run in time)
 integrator: {}                   # ejection.IntegratorSettings overrides (rtol, ...)
 statistics:
   bootstrap: 1000                # resamples for the error of every median

@@ -23,6 +23,8 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from .orbit import DEFAULT_RELEASE_MEASURE
+
 ID_STRIDE = 10_000_000          # meteoroid_id = configuration * ID_STRIDE + index
 DEFAULT_PER_CONFIG = 200
 
@@ -68,6 +70,7 @@ class CampaignConfig:
     shape_sets: tuple                # () = every set of the library
     shapes_directory: str | None
     shadowing: bool = True
+    release_measure: str = DEFAULT_RELEASE_MEASURE   # orbit.RELEASE_MEASURES
     integrator: tuple = ()           # ((key, value), ...) -> ejection.IntegratorSettings
     n_bootstrap: int = 1000
     bootstrap_seed: int = 0
@@ -114,7 +117,8 @@ class CampaignConfig:
                            for g in self.gas_models],
             "interactions": list(self.interactions), "sizes": list(self.sizes),
             "shapes": {"sets": list(self.shape_sets), "directory": self.shapes_directory},
-            "shadowing": self.shadowing, "integrator": dict(self.integrator),
+            "shadowing": self.shadowing, "release_measure": self.release_measure,
+            "integrator": dict(self.integrator),
             "statistics": {"bootstrap": self.n_bootstrap, "seed": self.bootstrap_seed},
             "batch_size": self.batch_size, "reference": self.reference,
             "table_cache": self.table_cache,

@@ -20,7 +20,7 @@ from .config import DEFAULT_PER_CONFIG, ID_STRIDE, CampaignConfig, GasSpec
 # the keys of a campaign file; anything else is refused (typos must not pass)
 TOP_LEVEL_KEYS = ("name", "description", "seed", "per_config", "comet", "meteoroid",
                   "gas_models", "interactions", "sizes", "shapes", "shadowing",
-                  "integrator", "statistics", "batch_size", "reference", "table_cache")
+                  "release_measure", "integrator", "statistics", "batch_size", "reference", "table_cache")
 COMET_KEYS = ("name", "radius", "mass", "perihelion_au", "semi_major_axis_au")
 
 
@@ -178,9 +178,15 @@ def _shapes(raw, source, base_dir):
 
 def _physics_switches(raw, source):
     from meteorot_ros.physics.ejection import IntegratorSettings
+    from .orbit import DEFAULT_RELEASE_MEASURE, check_release_measure
     shadowing = raw.get("shadowing", True)
     if not isinstance(shadowing, bool):
         _fail(source, "shadowing", f"must be true or false, got {shadowing!r}")
+    measure = raw.get("release_measure", DEFAULT_RELEASE_MEASURE)
+    try:
+        check_release_measure(measure)
+    except ValueError as exc:
+        _fail(source, "release_measure", str(exc))
     integrator = raw.get("integrator", {}) or {}
     if not isinstance(integrator, dict):
         _fail(source, "integrator", f"must be a mapping, got {integrator!r}")
@@ -188,7 +194,8 @@ def _physics_switches(raw, source):
         IntegratorSettings.from_overrides(integrator)
     except (ValueError, TypeError) as exc:
         _fail(source, "integrator", str(exc))
-    return {"shadowing": shadowing, "integrator": tuple(sorted(integrator.items()))}
+    return {"shadowing": shadowing, "release_measure": measure,
+            "integrator": tuple(sorted(integrator.items()))}
 
 
 def _running(raw, source):

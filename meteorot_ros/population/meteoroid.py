@@ -83,7 +83,8 @@ class WorkerContext:
         self.settings = config.settings()
         self.gas = {g: g.build() for g in config.gas_models}
         orbit = KeplerOrbit.of(config.comet)
-        self.samplers = {g: ReleaseSampler(orbit, model) for g, model in self.gas.items()}
+        self.samplers = {g: ReleaseSampler(orbit, model, measure=config.release_measure)
+                         for g, model in self.gas.items()}
         self._bodies = {}
         self._tables = {}
 

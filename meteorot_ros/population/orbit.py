@@ -3,13 +3,18 @@
 Physics spec section 3. The comet moves on a bound Kepler ellipse
 (perihelion q, semi-major axis a, e = 1 - q/a); Kepler's equation
 M = E - e sin E gives the heliocentric distance r = a (1 - e cos E) and the
-true anomaly nu at any time. A meteoroid's release epoch is uniform in time
-over the orbit, restricted to where the gas model produces gas (r < r_s),
-and weighted by the production rate Phi(r) of that model. Since
-dt is proportional to dM = (1 - e cos E) dE = (r / a) dE, the release density
-over the eccentric anomaly is
+true anomaly nu at any time. A meteoroid's release point is restricted to
+where the gas model produces gas (r < r_s) and weighted by the production
+rate Phi(r) of that model, and drawn in one of two measures (the spec's two
+readings of the paper's "position on the orbit was randomly selected"):
 
-    p(E) ~ Phi(r(E)) r(E),          0 <= |E| <= E_s,  r(E_s) = min(r_s, Q)
+* `time`: the epoch is uniform in time. Since dt is proportional to
+  dM = (1 - e cos E) dE = (r / a) dE, the release density over the
+  eccentric anomaly is p(E) ~ Phi(r(E)) r(E);
+* `true_anomaly`: the position is uniform in true anomaly. Since
+  dnu = (b / r) dE (b = a sqrt(1 - e^2)), p(E) ~ Phi(r(E)) / r(E);
+
+both for 0 <= |E| <= E_s, r(E_s) = min(r_s, Q).
 
 `ReleaseSampler` tabulates that density on a fine grid (`GRID_CELLS` cells in
 E over the outbound half, the inbound half is its mirror), treats it as
@@ -18,10 +23,15 @@ It calls only `gas_model.production_flux`, so every gas model, the user's
 included, is sampled the same way.
 
 For the energy-balance flux of spec section 4, Phi ~ 1/r^2 - 1/r_s^2, the
-cumulative distribution of r has a closed form (`energy_balance_cdf`):
-with  int dE / r = nu / (a sqrt(1 - e^2))  and  int r dE = a M,
+cumulative distribution of r has a closed form in both measures
+(`energy_balance_cdf`), F(r) = G(E(r)) / G(E_s). In time, with
+int dE / r = nu / b and int r dE = a M,
 
-    F(r) = G(E(r)) / G(E_s),   G(E) = nu(E) / (a sqrt(1 - e^2)) - a M(E) / r_s^2
+    G(E) = nu(E) / b - a M(E) / r_s^2;
+
+in true anomaly, with r = p / (1 + e cos nu), p = a (1 - e^2),
+
+    G(nu) = [nu + 2 e sin nu + e^2 (nu / 2 + sin(2 nu) / 4)] / p^2 - nu / r_s^2.
 
 which the KS test of the sampler uses as an independent reference;
 `release_distance_cdf` integrates any production flux by quadrature.
@@ -39,6 +49,16 @@ AU = 1.495978707e11                  # [m]
 GM_SUN = 1.32712440018e20            # [m^3 s^-2]
 SECONDS_PER_YEAR = 365.25 * 86400.0  # Julian year [s]
 GRID_CELLS = 1 << 15                 # cells of the release table in E over [0, E_s]
+RELEASE_MEASURES = ("time", "true_anomaly")   # see the module docstring
+DEFAULT_RELEASE_MEASURE = "time"
+
+
+def check_release_measure(measure) -> str:
+    """The one validator of a release measure name; ValueError naming it."""
+    if measure not in RELEASE_MEASURES:
+        raise ValueError(f"unknown release measure {measure!r} "
+                         f"(choose from {', '.join(RELEASE_MEASURES)})")
+    return measure
 
 
 @dataclass(frozen=True)
@@ -169,14 +189,17 @@ def _sublimation_eccentric_anomaly(orbit: KeplerOrbit, r_s: float) -> float:
 
 
 class ReleaseSampler:
-    """Release points on the orbit: uniform in time, weighted by Phi(r), r < r_s.
+    """Release points on the orbit, weighted by Phi(r), r < r_s, uniform in
+    time or in true anomaly (`measure`, see the module docstring).
 
     `sample(rng)` returns (r [AU], true anomaly [deg]); the true anomaly is
     negative before perihelion (inbound) and positive after it. One call
     consumes exactly one `rng.random()` draw.
     """
 
-    def __init__(self, orbit: KeplerOrbit, gas_model, cells: int = GRID_CELLS):
+    def __init__(self, orbit: KeplerOrbit, gas_model, cells: int = GRID_CELLS,
+                 measure: str = DEFAULT_RELEASE_MEASURE):
+        self.measure = check_release_measure(measure)
         self.orbit = orbit
         self.gas_model_name = getattr(gas_model, "name", str(gas_model))
         r_s = float(gas_model.sublimation_limit_au)
@@ -184,7 +207,8 @@ class ReleaseSampler:
         self.max_eccentric_anomaly = _sublimation_eccentric_anomaly(orbit, r_s)
         grid = np.linspace(0.0, self.max_eccentric_anomaly, int(cells) + 1)
         r = orbit.radius_au(grid)
-        density = _flux(gas_model, r) * r          # ~ Phi(r) dt/dE
+        # ~ Phi(r) dt/dE (time) or Phi(r) dnu/dE (true anomaly), constants dropped
+        density = _flux(gas_model, r) * (r if measure == "time" else 1.0 / r)
         density = np.where(r < r_s, np.maximum(density, 0.0), 0.0)
         if not np.any(density > 0.0) or not np.all(np.isfinite(density)):
             raise ValueError(f"gas model {self.gas_model_name}: production flux is zero or "
@@ -224,19 +248,25 @@ class ReleaseSampler:
         return float(r[0]), float(nu[0])
 
 
-def energy_balance_cdf(r_au, orbit: KeplerOrbit, sublimation_limit_au: float):
+def energy_balance_cdf(r_au, orbit: KeplerOrbit, sublimation_limit_au: float,
+                       measure: str = DEFAULT_RELEASE_MEASURE):
     """Closed-form CDF of the release distance for Phi ~ 1/r^2 - 1/r_s^2.
 
     The same for every gas model of spec section 4 (the active fraction and
     the constants S, H cancel); 0 below q, 1 at and beyond min(r_s, Q).
     """
+    check_release_measure(measure)
     r_s = float(sublimation_limit_au)
     e = orbit.eccentricity
     a = orbit.semi_major_axis_au
     b = a * math.sqrt(1.0 - e * e)
+    p = a * (1.0 - e * e)
 
     def g(e_anom):
         nu = orbit.true_anomaly(e_anom)
+        if measure == "true_anomaly":
+            return ((nu + 2.0 * e * np.sin(nu) + e * e * (nu / 2.0 + np.sin(2.0 * nu) / 4.0))
+                    / (p * p) - nu / (r_s * r_s))
         mean = e_anom - e * np.sin(e_anom)
         return nu / b - a * mean / (r_s * r_s)
 
@@ -249,8 +279,10 @@ def energy_balance_cdf(r_au, orbit: KeplerOrbit, sublimation_limit_au: float):
     return float(cdf) if cdf.ndim == 0 else cdf
 
 
-def release_distance_cdf(r_au, orbit: KeplerOrbit, gas_model):
+def release_distance_cdf(r_au, orbit: KeplerOrbit, gas_model,
+                         measure: str = DEFAULT_RELEASE_MEASURE):
     """CDF of the release distance for any gas model, by adaptive quadrature."""
+    check_release_measure(measure)
     r_s = float(gas_model.sublimation_limit_au)
     e_s = _sublimation_eccentric_anomaly(orbit, r_s)
 
@@ -258,7 +290,7 @@ def release_distance_cdf(r_au, orbit: KeplerOrbit, gas_model):
         r = orbit.radius_au(e_anom)
         if r >= r_s:
             return 0.0
-        return float(_flux(gas_model, np.array([r]))[0]) * r
+        return float(_flux(gas_model, np.array([r]))[0]) * (r if measure == "time" else 1.0 / r)
 
     total = integrate.quad(density, 0.0, e_s, limit=200, epsabs=0.0, epsrel=1e-12)[0]
     values = []

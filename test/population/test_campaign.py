@@ -270,6 +270,33 @@ def test_refuses_a_different_campaign_in_the_same_folder(serial_run, small_raw):
         run_campaign(parse_config({**small_raw, "seed": 12}), out, progress=False)
 
 
+def test_release_measure_is_read_checked_and_fingerprinted(serial_run, small_raw, tmp_path):
+    """`release_measure` (time | true_anomaly) changes where meteoroids are
+    released, so it is in the fingerprint and a resume with the other one is
+    refused naming it; an unknown one is refused where it is read."""
+    out, _ = serial_run
+    default = parse_config(small_raw)
+    paper = parse_config({**small_raw, "release_measure": "true_anomaly"})
+    assert default.release_measure == "time" and paper.release_measure == "true_anomaly"
+    assert default.fingerprint()["release_measure"] == "time"
+    assert paper.fingerprint()["release_measure"] == "true_anomaly"
+    assert config_from_dict(paper.as_dict()).release_measure == "true_anomaly"
+    with pytest.raises(ValueError, match=r"\(release_measure differ\): "
+                                         r'release_measure: "time" -> "true_anomaly"'):
+        run_campaign(paper, out, progress=False)
+    with pytest.raises(ValueError, match=r"release_measure: unknown release measure 'orbit' "
+                                         r"\(choose from time, true_anomaly\)"):
+        parse_config({**small_raw, "release_measure": "orbit"})
+    # the paper's measure releases closer to the Sun, so faster meteoroids
+    run = run_campaign(parse_config({**small_raw, "release_measure": "true_anomaly",
+                                     "per_config": 6}), tmp_path, progress=False, report=False)
+    assert run.simulated == 12
+    near = pd.read_parquet(tmp_path / RESULTS_DIR)
+    far = pd.read_parquet(out / RESULTS_DIR)
+    assert set(near.columns) == set(far.columns)
+    assert not np.array_equal(np.sort(near["release_r_au"]), np.sort(far["release_r_au"]))
+
+
 def test_refuses_to_extend_results_of_another_kernel(serial_run, small_raw, tmp_path):
     """Results made by another physics kernel are never mixed with new ones."""
     out, _ = serial_run

@@ -134,3 +134,40 @@ def test_sampling_is_deterministic_and_validated():
         ReleaseSampler(ENCKE_ORBIT, gas_model("M2002-050", sublimation_limit_au=0.2))
     with pytest.raises(ValueError, match="perihelion_au"):
         KeplerOrbit(3.0, 2.0)
+
+
+@pytest.mark.parametrize("name", GAS_MODEL_NAMES)
+def test_true_anomaly_release_matches_its_closed_form(name):
+    """The paper's reading (uniform in true anomaly, weighted by Phi): KS test
+    against the closed form, which the time measure's sample fails."""
+    g = gas_model(name)
+    sampler = ReleaseSampler(ENCKE_ORBIT, g, measure="true_anomaly")
+    r, nu = sampler.sample_many(np.random.default_rng(20140101), 20000)
+    assert np.all(r >= ENCKE_ORBIT.perihelion_au - 1e-12) and np.all(r < g.sublimation_limit_au)
+    cdf = lambda x, m: energy_balance_cdf(x, ENCKE_ORBIT, g.sublimation_limit_au, m)  # noqa: E731
+    assert stats.kstest(r, lambda x: cdf(x, "true_anomaly")).pvalue > 0.01
+    assert stats.kstest(r, lambda x: cdf(x, "time")).pvalue < 1e-6
+    # the spec's medians: about 0.37 AU in true anomaly, 0.48 AU in time
+    assert np.median(r) == pytest.approx(0.365, abs=0.01)
+    r_time, _ = ReleaseSampler(ENCKE_ORBIT, g).sample_many(np.random.default_rng(7), 20000)
+    assert np.median(r_time) == pytest.approx(0.48, abs=0.01)
+
+
+def test_true_anomaly_closed_form_matches_quadrature():
+    g = gas_model("J1995-100")
+    r = np.linspace(0.34, 2.99, 9)
+    assert np.allclose(energy_balance_cdf(r, ENCKE_ORBIT, 3.0, "true_anomaly"),
+                       release_distance_cdf(r, ENCKE_ORBIT, g, "true_anomaly"), atol=1e-9)
+
+
+def test_uniform_in_true_anomaly_for_a_flat_model():
+    sampler = ReleaseSampler(ENCKE_ORBIT, FlatGas(), measure="true_anomaly")
+    r, nu = sampler.sample_many(np.random.default_rng(1), 5000)
+    nu_s = math.degrees(ENCKE_ORBIT.true_anomaly(ENCKE_ORBIT.eccentric_anomaly_at_radius(2.0)))
+    assert np.all(r < 2.0)
+    assert stats.kstest(nu, stats.uniform(-nu_s, 2 * nu_s).cdf).pvalue > 0.01
+
+
+def test_unknown_release_measure_is_refused():
+    with pytest.raises(ValueError, match="unknown release measure 'orbit'"):
+        ReleaseSampler(ENCKE_ORBIT, gas_model("M2002-050"), measure="orbit")
