@@ -27,6 +27,9 @@ def register(subparsers):
     p.add_argument("--allow-incomplete", action="store_true",
                    help="replay what an incomplete bag holds (with a warning) instead of "
                         "refusing it")
+    p.add_argument("--use-sim-time", action="store_true",
+                   help="run the replay node with use_sim_time true (its pacing is wall "
+                        "time either way)")
     p.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
                    help="wait (up to 30 s) until N subscribers match every topic")
     p.set_defaults(func=replay_command)
@@ -57,7 +60,8 @@ def replay_command(args) -> int:
             player = None
             try:
                 player = BagPlayer(args.bag, rate=args.rate, topics=args.topics,
-                                   clock=not args.no_clock, allow_incomplete=allow)
+                                   clock=not args.no_clock, allow_incomplete=allow,
+                                   parameter_overrides=_sim_time(args.use_sim_time))
                 return _play(player, args, domain, stop)
             finally:
                 if player is not None:
@@ -65,6 +69,11 @@ def replay_command(args) -> int:
     finally:
         if claim is not None:
             claim.release()
+
+
+def _sim_time(on: bool) -> list:
+    from rclpy.parameter import Parameter
+    return [Parameter("use_sim_time", Parameter.Type.BOOL, bool(on))]
 
 
 def _play(player, args, domain, stop) -> int:

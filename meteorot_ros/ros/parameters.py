@@ -150,6 +150,14 @@ STATISTICS = _table(
 
 NODES = {"simulator": SIMULATOR, "statistics": STATISTICS}
 
+# what rclpy declares on every node itself: accepted for either node (in a
+# parameter file, by `meteorot run --set`), never declared by the nodes
+BUILTIN = _table(
+    Parameter("use_sim_time", BOOL, False,
+              "ROS built-in: the node clock follows /clock (simulation time)",
+              read_only=False),
+)
+
 
 # --- the nodes' descriptors ---------------------------------------------------------
 
@@ -253,7 +261,7 @@ def check_parameters(params: dict) -> dict:
     for node, values in params.items():
         if node not in NODES:
             raise ValueError(f"unknown node {node!r} (the nodes: {', '.join(NODES)})")
-        table = NODES[node]
+        table = {**NODES[node], **BUILTIN}
         checked = defaults(node)
         for name, value in (values or {}).items():
             if name not in table:

@@ -22,6 +22,7 @@ import sys
 import threading
 import time
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 
@@ -73,7 +74,11 @@ class StatisticsNode(Node):
             self._subs.append(self.create_subscription(
                 msg_class, topic, self._make_callback(topic), qos_mod.recorder_qos(topic),
                 raw=True))
-        self._timer = self.create_timer(0.1, self._tick)
+        # the completion / summary timer runs on the steady clock: with
+        # use_sim_time the node clock follows /clock, which stops with the last
+        # simulator message, and a timer on it would never fire again
+        self._timer = self.create_timer(0.1, self._tick,
+                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f"recording {', '.join(values['topics'])} into {bag_path or '(no bag)'}; "
             f"waiting for {values['shards']} simulator(s)")

@@ -1,9 +1,11 @@
 """Replay a bag into a fresh statistics node (inside the test's namespace).
 
-    python scenario_replay.py BAG OUT_BAG RATE
+    python scenario_replay.py BAG OUT_BAG RATE [sim]
 
 Starts a statistics node recording OUT_BAG (as a separate process), then
-`meteorot replay BAG --rate RATE --wait-for-subscribers 1`; the recorder ends
+`meteorot replay BAG --rate RATE --wait-for-subscribers 1`; with `sim`, both
+run with use_sim_time true (the recorder's clock then follows the replayed
+/clock, which stops with the bag's last message); the recorder ends
 by itself when the replayed population_complete marker and every message it
 announces have arrived. Prints a JSON report with the replay's wall time.
 """
@@ -45,16 +47,19 @@ def summary_listener(done, received):
 def main():
     import threading
     bag, out, rate = sys.argv[1], Path(sys.argv[2]), sys.argv[3]
+    sim = sys.argv[4:5] == ["sim"]
     env = dict(os.environ)
     done, received = threading.Event(), []
     listener = threading.Thread(target=summary_listener, args=(done, received), daemon=True)
     listener.start()
     stats = subprocess.Popen(
         [sys.executable, "-m", "meteorot_ros.ros.statistics_node", "--ros-args",
-         "-p", f"bag_path:={out}", "-p", "n_bootstrap:=200", "-p", "drain_timeout:=20.0"],
+         "-p", f"bag_path:={out}", "-p", "n_bootstrap:=200", "-p", "drain_timeout:=20.0",
+         *(["-p", "use_sim_time:=true"] if sim else [])],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     replay = subprocess.run([sys.executable, str(HERE / "cli_main.py"), "replay", bag,
-                             "--rate", rate, "--wait-for-subscribers", "1"],
+                             "--rate", rate, "--wait-for-subscribers", "1",
+                             *(["--use-sim-time"] if sim else [])],
                             env=env, capture_output=True, text=True, timeout=100)
     try:
         stats_out, _ = stats.communicate(timeout=60)

@@ -119,12 +119,13 @@ RATE = 0.5
 
 
 def test_replay_republishes_with_timing_and_clock(pipeline_run, tmp_path, ros_env):
-    """`meteorot replay BAG --rate 0.5` into a fresh statistics node: it
-    records the same messages and derives the same statistics, paced at half
-    the recorded speed, with the bag's /clock."""
+    """`meteorot replay BAG --rate 0.5 --use-sim-time` into a fresh statistics
+    node with use_sim_time true: it records the same messages and derives the
+    same statistics, paced at half the recorded speed, with the bag's /clock,
+    and ends by itself although its clock stops with the last /clock."""
     reference, _ = pipeline_run
     result = run_isolated([sys.executable, HERE / "scenario_replay.py", reference / "bag",
-                           tmp_path / "replayed", str(RATE)], ros_env, timeout=120)
+                           tmp_path / "replayed", str(RATE), "sim"], ros_env, timeout=120)
     report = json.loads(result.stdout.strip().splitlines()[-1])
     original = bag_info(reference / "bag")
     replayed = bag_info(tmp_path / "replayed")
