@@ -10,5 +10,5 @@
     n_bootstrap: 1000             # bootstrap resamples (statistical errors)
     bootstrap_seed: 0
     exit_when_complete: true
-    topics: [/meteorot/final_state, /meteorot/inertia, /meteorot/odometry,
-             /meteorot/wrench, /meteorot/marker, /clock]
+    topics: [meteorot/final_state, meteorot/inertia, meteorot/odometry,
+            meteorot/wrench, meteorot/marker, /clock]

@@ -57,13 +57,29 @@ def read_bag(path: str | os.PathLike, *, topics: Iterable[str] | None = None,
 
     Raises IncompleteBagError (at once, not on iteration) for an incomplete
     bag unless ``allow_incomplete``: then it reads the files there up to
-    their last complete chunk.  ``topics`` limits it to those topics."""
+    their last complete chunk.  ``topics`` limits it to those topics: an
+    absolute name (``/a/meteorot/odometry``) is that topic, a relative one
+    (``meteorot/odometry``) that name in any namespace, as ROS resolves it
+    (``/meteorot/odometry``, ``/a/meteorot/odometry``, ...)."""
     integrity = require_complete(path, allow_incomplete)
-    wanted = None if topics is None else set(topics)
+    wanted = None if topics is None else TopicFilter(topics)
     return _messages(integrity.files, wanted)
 
 
-def _messages(files: tuple[Path, ...], wanted: set[str] | None) -> Iterator[BagMessage]:
+class TopicFilter:
+    """Membership of recorded (absolute) topic names in a list of names,
+    relative ones matching in any namespace (see `read_bag`)."""
+
+    def __init__(self, names: Iterable[str]):
+        names = list(names)
+        self.absolute = {n for n in names if n.startswith("/")}
+        self.relative = tuple("/" + n.strip("/") for n in names if not n.startswith("/"))
+
+    def __contains__(self, topic: str) -> bool:
+        return topic in self.absolute or bool(self.relative and topic.endswith(self.relative))
+
+
+def _messages(files: tuple[Path, ...], wanted) -> Iterator[BagMessage]:
     for file in files:
         scan = Scan(file)
         schemas: dict[int, Schema] = {}

@@ -50,6 +50,11 @@ def register(subparsers):
     p.add_argument("--workers", type=int, help="integrator processes per simulator")
     p.add_argument("--shards", type=int, default=1,
                    help="split the population over this many simulator processes")
+    p.add_argument("--namespace", default="/", metavar="NS",
+                   help="run every node in this ROS namespace (streams NS/meteorot/..., "
+                        "/clock remapped to NS/clock)")
+    p.add_argument("--domain-id", type=int, metavar="N",
+                   help="join this ROS_DOMAIN_ID instead of claiming a fresh one")
     p.add_argument("--composed", action="store_true",
                    help="run both nodes in this process (one executor)")
     p.add_argument("--netns", action="store_true",
@@ -177,17 +182,6 @@ def read_provenance(path) -> dict:
     return yaml.safe_load("\n".join(lines)) or {}
 
 
-def shard_ranges(first: int, count: int, shards: int):
-    """[(first_index, count)] of `shards` contiguous, disjoint index ranges."""
-    base, extra = divmod(count, shards)
-    out, start = [], first
-    for k in range(shards):
-        n = base + (1 if k < extra else 0)
-        out.append((start, n))
-        start += n
-    return out
-
-
 # --- the command -----------------------------------------------------------------------
 
 def run_command(args) -> int:
@@ -197,8 +191,6 @@ def run_command(args) -> int:
         cmd = dds.netns_command([sys.executable, "-m", "meteorot_ros.cli", *argv])
         env = dict(_child_base_env(), METEOROT_IN_NETNS="1")
         return subprocess.call(cmd, env=env)
-    if args.shards < 1:
-        raise CommandError(f"--shards must be >= 1, got {args.shards}")
     overrides = _parse_sets(args.set)
     sim = overrides.setdefault("simulator", {})
     for name in ("count", "seed", "workers"):
@@ -213,17 +205,32 @@ def run_command(args) -> int:
     stats = overrides.setdefault("statistics", {})
     stats.update(bag_path=str((out / "bag").resolve()),
                  summary_file=str((out / "summary.json").resolve()),
-                 shards=int(args.shards), exit_when_complete=True)
+                 exit_when_complete=True)
     params = merged_parameters(args.config, overrides)
     params["simulator"]["exit_when_done"] = True
     # every parameter checked (and coerced as the nodes read it) before the run
     # folder exists or any process starts
     params = checked_parameters(params)
+    from meteorot_ros.ros import shards, topics
+    try:
+        namespace = topics.normalize_namespace(args.namespace)
+        plan = shards.run_plan(params["simulator"]["count"], args.shards,
+                               first_index=params["simulator"]["first_index"],
+                               namespace=namespace, clock_in_namespace=True)
+    except ValueError as exc:
+        raise CommandError(f"--shards / --namespace: {exc}") from None
+    params["statistics"]["shards"] = args.shards
+    if args.domain_id is not None and not 1 <= args.domain_id <= 232:
+        raise CommandError(f"--domain-id must be in 1..232, got {args.domain_id}")
+    if args.composed and (args.shards != 1 or namespace != "/"):
+        raise CommandError("--composed runs one simulator in the root namespace "
+                           "(use --shards / --namespace without --composed)")
     out.mkdir(parents=True, exist_ok=True)
     param_file = write_param_file(params, out / "params.yaml")
 
     from meteorot_ros.ros import dds
-    claim = dds.claim_domain_id()
+    claim = dds.claim_domain_id() if args.domain_id is None else dds.DomainClaim(
+        args.domain_id, None)
     try:
         env = dds.isolated_env(claim.domain_id, base=_child_base_env())
         count = int(params["simulator"].get("count", 0))
@@ -232,14 +239,15 @@ def run_command(args) -> int:
               f"{params['simulator'].get('interaction')}, "
               f"D = {params['simulator'].get('size')} m, seed "
               f"{params['simulator'].get('seed')}) on ROS_DOMAIN_ID {claim.domain_id}, "
-              f"discovery LOCALHOST{', private netns' if args.netns else ''}; "
+              f"discovery LOCALHOST{', private netns' if args.netns else ''}"
+              f"{f', namespace {namespace}' if namespace != '/' else ''}; "
               f"{'composed' if args.composed else f'{args.shards + 1} processes'}",
               flush=True)
         started = time.monotonic()
         if args.composed:
             status = _run_composed(param_file, params, args, env)
         else:
-            status = _run_processes(param_file, params, args, env, out)
+            status = _run_processes(param_file, plan, params, args, env, out)
         elapsed = time.monotonic() - started
     finally:
         claim.release()
@@ -316,11 +324,10 @@ def _node_command(module: str, param_file: Path, extra=()):
             *extra]
 
 
-def _run_processes(param_file, params, args, env, out: Path) -> int:
+def _run_processes(param_file, plan, params, args, env, out: Path) -> int:
+    """The plan's nodes (`ros.shards.run_plan`) as processes, the recorder first."""
     from meteorot_ros.ros import runtime
-    sim = params["simulator"]
-    count = int(sim.get("count", 0))
-    ranges = shard_ranges(int(sim.get("first_index", 0)), count, args.shards)
+    count = int(params["simulator"].get("count", 0))
     logs = []
     procs = []
     progress = _Progress(count, args.quiet)
@@ -334,17 +341,12 @@ def _run_processes(param_file, params, args, env, out: Path) -> int:
                                              stderr=subprocess.STDOUT)))
 
     # the recorder first: the simulators wait for its subscriptions anyway
-    start("statistics", _node_command("meteorot_ros.ros.statistics_node", param_file))
-    for k, (first, n) in enumerate(ranges):
-        name = "simulator" if args.shards == 1 else f"simulator_shard_{k}"
-        extra = ["-p", f"first_index:={first}", "-p", f"count:={n}"]
-        if args.shards > 1:
-            extra += ["-r", f"__ns:=/shard_{k}"]
-            if k > 0:
-                extra += ["-p", "publish_clock:=false"]
-        start(name, _node_command("meteorot_ros.ros.simulator_node", param_file, extra))
-        tails.append(runtime.start_worker(_tail, out / f"{name}.log", progress, stop_tail,
-                                          name=f"tail {name}"))
+    for node in plan:
+        start(node.label, _node_command(f"meteorot_ros.ros.{node.name}_node", param_file,
+                                        node.ros_arguments()))
+        if node.name == "simulator":
+            tails.append(runtime.start_worker(_tail, out / f"{node.label}.log", progress,
+                                              stop_tail, name=f"tail {node.label}"))
 
     interrupted = False
     deadline = time.monotonic() + args.timeout if args.timeout > 0 else None
@@ -411,8 +413,6 @@ def _run_composed(param_file, params, args, env) -> int:
     from meteorot_ros.ros import runtime
     from meteorot_ros.ros.simulator_node import SimulatorNode
     from meteorot_ros.ros.statistics_node import StatisticsNode
-    if args.shards != 1:
-        raise CommandError("--composed runs one simulator (use --shards without --composed)")
     progress = _Progress(int(params["simulator"].get("count", 0)), args.quiet)
     with runtime.session(["meteorot", "--ros-args", "--params-file", str(param_file)]) \
             as stop:

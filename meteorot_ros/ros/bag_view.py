@@ -25,7 +25,7 @@ def load_view_data(bag, *, allow_incomplete: bool = False):
     data = {}
     for record in read_bag(bag, topics=[conv.TOPIC_MARKER, conv.TOPIC_ODOMETRY],
                            allow_incomplete=allow_incomplete):
-        if record.topic == conv.TOPIC_MARKER:
+        if conv.interface_name(record.topic) == conv.TOPIC_MARKER:
             msg = deserialize_message(record.data, conv.Marker)
             entry = data.setdefault(int(msg.id), {"markers": [], "path": []})
             entry["markers"].append((conv.stamp_to_seconds(msg.header.stamp), msg))
@@ -59,7 +59,7 @@ def render_bag_view(bag, path, *, max_meteoroids: int = 12, title: str | None = 
     data = load_view_data(bag, allow_incomplete=allow_incomplete)
     ids = sorted(i for i, e in data.items() if e["markers"])[:max_meteoroids]
     if not ids:
-        raise ValueError(f"bag {bag}: no /meteorot/marker messages to draw")
+        raise ValueError(f"bag {bag}: no meteorot/marker messages to draw")
     starts = [data[i]["path"][0] for i in ids if len(data[i]["path"])]
     radius = float(np.median([np.linalg.norm(p) for p in starts])) if starts else 1.0
     extent = max(float(np.max(np.abs(data[i]["path"]))) for i in ids if len(data[i]["path"]))

@@ -42,7 +42,8 @@ from meteorot_ros.physics.final_state import FinalState, Outcome
 from meteorot_ros.physics.spin import rotate
 from meteorot_ros.ros.topics import (SIMULATOR_TOPICS, TOPIC_CLOCK,  # noqa: F401
                                      TOPIC_FINAL_STATE, TOPIC_INERTIA, TOPIC_MARKER,
-                                     TOPIC_ODOMETRY, TOPIC_SUMMARY, TOPIC_WRENCH)
+                                     TOPIC_ODOMETRY, TOPIC_SUMMARY, TOPIC_WRENCH,
+                                     interface_name)
 
 COMET_FRAME = "comet"
 METEOROID_FRAME_PREFIX = "meteoroid_"
@@ -61,6 +62,11 @@ TOPIC_TYPES = {
     TOPIC_CLOCK: Clock,
     TOPIC_SUMMARY: DiagnosticArray,
 }
+
+
+def topic_type(topic: str):
+    """The message class of an interface topic, relative or resolved in any namespace."""
+    return TOPIC_TYPES[interface_name(topic) or topic]
 
 
 def type_name(msg_class) -> str:

@@ -145,7 +145,7 @@ STATISTICS = _table(
     Parameter("bootstrap_seed", INTEGER, 0,
               "seed of the bootstrap generator (same input, same errors)", range=(0, 2**31 - 1)),
     Parameter("topics", STRING_ARRAY, topics.SIMULATOR_TOPICS,
-              "topics to record (standard types, see docs/ros-interface.md)"),
+              "topics to record (relative names resolve in the node's namespace)"),
 )
 
 NODES = {"simulator": SIMULATOR, "statistics": STATISTICS}
@@ -338,11 +338,12 @@ def check_simulator(values: dict) -> None:
 
 def check_statistics(values: dict) -> None:
     """The statistics node's rules beyond kinds and ranges."""
-    unknown = [t for t in values["topics"] if t not in topics.TOPICS]
+    unknown = [t for t in values["topics"] if topics.interface_name(t) is None]
     if unknown:
         raise ValueError(f"parameter statistics.topics: unknown topic(s) {', '.join(unknown)} "
-                         f"(known: {', '.join(topics.TOPICS)})")
-    if topics.TOPIC_FINAL_STATE not in values["topics"]:
+                         f"(known: {', '.join(topics.TOPICS)}, relative to the node's "
+                         f"namespace, or resolved in another one)")
+    if topics.TOPIC_FINAL_STATE not in [topics.interface_name(t) for t in values["topics"]]:
         raise ValueError(f"parameter statistics.topics must include {topics.TOPIC_FINAL_STATE}")
     if values["bag_path"] and Path(values["bag_path"]).exists():
         raise ValueError(f"parameter statistics.bag_path: {values['bag_path']} already exists")

@@ -1,21 +1,24 @@
 """QoS per stream, chosen once here (docs/ros-interface.md explains why).
 
-- final state (/meteorot/final_state): RELIABLE + TRANSIENT_LOCAL + KEEP_ALL.
+Topics are named as in `topics` (relative) or resolved in any namespace
+(`/a/meteorot/final_state`): `_stream` reads both.
+
+- final state (meteorot/final_state): RELIABLE + TRANSIENT_LOCAL + KEEP_ALL.
   No final state may ever be lost: reliable retransmits, KEEP_ALL never
   overwrites an unacknowledged sample (the publisher blocks instead), and
   transient-local hands the whole history to a statistics node or recorder
   that joins late. The population_complete marker travels on the same
   writer, so it arrives after every final state of its simulator.
-- mass properties (/meteorot/inertia): the same (one small message per
+- mass properties (meteorot/inertia): the same (one small message per
   meteoroid, needed to interpret the other streams).
-- trajectory (/meteorot/odometry, /meteorot/wrench, /meteorot/marker) and
+- trajectory (meteorot/odometry, meteorot/wrench, meteorot/marker) and
   /clock: RELIABLE + VOLATILE + KEEP_LAST(depth). Telemetry: a late joiner
   does not need the past, and under overload the oldest sample goes rather
   than the integrator stalling. The simulator decimates samples to
   `sample_interval` seconds of sim time and caps its wall-clock send rate
   (`max_publish_rate`) well below what one Python recorder takes (about
   5,000 msg/s), so in practice nothing is dropped (the tests count).
-- summary (/meteorot/summary): RELIABLE + TRANSIENT_LOCAL + KEEP_LAST(1):
+- summary (meteorot/summary): RELIABLE + TRANSIENT_LOCAL + KEEP_LAST(1):
   latched, a late subscriber gets the latest summary.
 """
 
@@ -25,7 +28,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPro
                        ReliabilityPolicy)
 
 from meteorot_ros.ros import conversions as conv
-from meteorot_ros.ros.topics import TRAJECTORY_DEPTH
+from meteorot_ros.ros.topics import TRAJECTORY_DEPTH, interface_name
 
 
 def final_state_qos() -> QoSProfile:
@@ -49,6 +52,11 @@ def clock_qos(depth: int = TRAJECTORY_DEPTH) -> QoSProfile:
     return trajectory_qos(depth)
 
 
+def _stream(topic: str) -> str:
+    """The interface name of a relative or resolved topic name."""
+    return interface_name(topic) or topic
+
+
 def summary_qos() -> QoSProfile:
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                       reliability=ReliabilityPolicy.RELIABLE,
@@ -57,6 +65,7 @@ def summary_qos() -> QoSProfile:
 
 def publisher_qos(topic: str, depth: int = TRAJECTORY_DEPTH) -> QoSProfile:
     """The QoS the simulator (or replay) offers on one of the streams."""
+    topic = _stream(topic)
     if topic in (conv.TOPIC_FINAL_STATE,):
         return final_state_qos()
     if topic == conv.TOPIC_INERTIA:
@@ -81,6 +90,7 @@ def recorder_qos(topic: str) -> QoSProfile:
     its acknowledgements, so a KEEP_ALL writer waits (back-pressure) and
     nothing is lost. The history grows only as far as it is used.
     """
+    topic = _stream(topic)
     durability = (DurabilityPolicy.TRANSIENT_LOCAL
                   if topic in (conv.TOPIC_FINAL_STATE, conv.TOPIC_INERTIA, conv.TOPIC_SUMMARY)
                   else DurabilityPolicy.VOLATILE)
@@ -90,7 +100,7 @@ def recorder_qos(topic: str) -> QoSProfile:
 
 def is_lossless(topic: str) -> bool:
     """Streams whose publisher must wait rather than drop (KEEP_ALL)."""
-    return topic in (conv.TOPIC_FINAL_STATE, conv.TOPIC_INERTIA)
+    return _stream(topic) in (conv.TOPIC_FINAL_STATE, conv.TOPIC_INERTIA)
 
 
 # --- replay: offer what was recorded -------------------------------------------

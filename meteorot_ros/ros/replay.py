@@ -48,10 +48,11 @@ class BagPlayer(Node):
         unknown = wanted - set(self.info.topics)
         if unknown:
             raise ValueError(f"topic(s) not in the bag: {', '.join(sorted(unknown))}")
+        clocks = {t for t in self.info.topics if conv.interface_name(t) == conv.TOPIC_CLOCK}
         if not clock:
-            wanted.discard(conv.TOPIC_CLOCK)
+            wanted -= clocks
         self.topics = sorted(wanted)
-        self.clock_from_stamps = clock and conv.TOPIC_CLOCK not in self.info.topics
+        self.clock_from_stamps = clock and not clocks
         self.pubs = {}
         for topic in self.topics:
             info = self.info.topics[topic]
@@ -113,7 +114,7 @@ class BagPlayer(Node):
 
 def _header_stamp(record):
     """Header stamp [ns] of a recorded message that has a header (else None)."""
-    if record.topic == conv.TOPIC_CLOCK:
+    if conv.interface_name(record.topic) == conv.TOPIC_CLOCK:
         return None
     try:
         msg = deserialize_message(record.data, conv.message_class(record.msgtype))

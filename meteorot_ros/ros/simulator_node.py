@@ -313,6 +313,9 @@ class SimulatorNode(Node):
     def publish_complete(self, first: int, count: int, end_time: float) -> None:
         published = dict(self.published)
         published[conv.TOPIC_FINAL_STATE] += 1          # the marker itself
+        # counted under the resolved names (namespace, remappings): the names
+        # the recorder subscribes to and the bag records
+        published = {self.pubs[topic].topic_name: n for topic, n in published.items()}
         from meteorot_ros.population.config import ID_STRIDE
         done = conv.PopulationComplete(
             source=self.get_fully_qualified_name(), seed=int(self.params["seed"]),

@@ -50,7 +50,6 @@ class StatisticsNode(Node):
         self.final_states = {}          # (source-independent) meteoroid_id -> FinalState
         self.duplicates = 0
         self.markers = {}               # source -> PopulationComplete
-        self.counts = {topic: 0 for topic in values["topics"]}
         self.summaries_published = 0
         self.last_summary = None
         self.complete = threading.Event()
@@ -68,19 +67,24 @@ class StatisticsNode(Node):
             self._writer = BagWriter(bag_path)
         self.summary_pub = self.create_publisher(
             conv.DiagnosticArray, conv.TOPIC_SUMMARY, qos_mod.summary_qos())
+        # the topics as resolved in this node's namespace (and remappings):
+        # what is counted and what the bag records
+        self.summary_topic = self.summary_pub.topic_name
+        self.counts = {}
         self._subs = []
         for topic in values["topics"]:
-            msg_class = conv.TOPIC_TYPES[topic]
+            resolved = self.resolve_topic_name(topic)
+            self.counts[resolved] = 0
             self._subs.append(self.create_subscription(
-                msg_class, topic, self._make_callback(topic), qos_mod.recorder_qos(topic),
-                raw=True))
+                conv.topic_type(topic), topic, self._make_callback(resolved),
+                qos_mod.recorder_qos(topic), raw=True))
         # the completion / summary timer runs on the steady clock: with
         # use_sim_time the node clock follows /clock, which stops with the last
         # simulator message, and a timer on it would never fire again
         self._timer = self.create_timer(0.1, self._tick,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
-            f"recording {', '.join(values['topics'])} into {bag_path or '(no bag)'}; "
+            f"recording {', '.join(self.counts)} into {bag_path or '(no bag)'}; "
             f"waiting for {values['shards']} simulator(s)")
 
     @staticmethod
@@ -91,13 +95,13 @@ class StatisticsNode(Node):
 
     def _add_bag_topic(self, topic: str):
         from meteorot_ros.bags import message_definitions
-        msgtype = conv.type_name(conv.TOPIC_TYPES[topic])
+        msgtype = conv.type_name(conv.topic_type(topic))
         profiles = []
         type_hash = ""
         for info in self.get_publishers_info_by_topic(topic):
             profiles.append(info.qos_profile)
             type_hash = type_hash or str(getattr(info, "topic_type_hash", "") or "")
-        if topic == conv.TOPIC_SUMMARY or not profiles:
+        if topic == self.summary_topic or not profiles:
             profiles = profiles or [qos_mod.publisher_qos(topic)]
         if not type_hash.startswith("RIHS01_"):
             type_hash = message_definitions.type_hash(msgtype)
@@ -135,7 +139,7 @@ class StatisticsNode(Node):
                     return
                 self._record(topic, bytes(data), log_ns or now, publish_ns or now)
                 self.counts[topic] = self.counts.get(topic, 0) + 1
-                if topic == conv.TOPIC_FINAL_STATE:
+                if conv.interface_name(topic) == conv.TOPIC_FINAL_STATE:
                     self._on_final_state(deserialize_message(data, conv.DiagnosticArray))
         return callback
 
@@ -206,7 +210,7 @@ class StatisticsNode(Node):
         msg = conv.summary_to_msg(summaries, stamp, complete=complete)
         self.summary_pub.publish(msg)
         now = time.time_ns()
-        self._record(conv.TOPIC_SUMMARY, serialize_message(msg), now, now)
+        self._record(self.summary_topic, serialize_message(msg), now, now)
         self.summaries_published += 1
         self.last_summary = summaries
         self._dirty = False

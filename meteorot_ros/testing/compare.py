@@ -158,12 +158,14 @@ def ks_tests(reference_states, candidate_states):
     return out
 
 
-def compare_topics(reference: RunData, candidate: RunData, skip=("/meteorot/summary",)):
+def compare_topics(reference: RunData, candidate: RunData, skip=("meteorot/summary",)):
+    """Counts (and payloads) per recorded topic; `skip`: interface names, any namespace."""
+    from meteorot_ros.ros.topics import interface_name
     if reference.topics is None or candidate.topics is None:
         return None
     out = []
     for topic in sorted(set(reference.topics) & set(candidate.topics)):
-        if topic in skip:
+        if (interface_name(topic) or topic) in skip:
             continue
         pa = None if reference.payloads is None else reference.payloads.get(topic)
         pb = None if candidate.payloads is None else candidate.payloads.get(topic)

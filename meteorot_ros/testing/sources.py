@@ -27,7 +27,7 @@ __all__ = ["BagDiffInputError", "load_run", "is_campaign_folder"]
 
 #: topics whose payloads are not compared byte for byte: the summary is the
 #: recorder's own, published on its wall-clock period
-UNCOMPARED_PAYLOAD_TOPICS = ("/meteorot/summary",)
+UNCOMPARED_PAYLOAD_TOPICS = ("meteorot/summary",)       # interface names (any namespace)
 
 
 class BagDiffInputError(ValueError):
@@ -80,7 +80,7 @@ def load_bag(path: Path, *, payloads: bool = False) -> RunData:
     from meteorot_ros.ros import conversions as conv
     info = _bag_info(path)
     topics = {name: (t.msgtype, t.message_count) for name, t in info.topics.items()}
-    if conv.TOPIC_FINAL_STATE not in topics:
+    if conv.TOPIC_FINAL_STATE not in {conv.interface_name(t) for t in topics}:
         raise BagDiffInputError(f"{path}: no {conv.TOPIC_FINAL_STATE} topic: not a meteorot bag")
     states = {}
     odometry: dict[int, dict[int, list]] = {}
@@ -91,9 +91,9 @@ def load_bag(path: Path, *, payloads: bool = False) -> RunData:
                                     conv.TOPIC_WRENCH, conv.TOPIC_SUMMARY}
     try:
         for record in read_bag(path, topics=wanted):
-            topic = record.topic
+            topic = conv.interface_name(record.topic)     # streams in any namespace
             if payloads and topic not in UNCOMPARED_PAYLOAD_TOPICS:
-                raw.setdefault(topic, []).append(record.data)
+                raw.setdefault(record.topic, []).append(record.data)
             if topic == conv.TOPIC_FINAL_STATE:
                 msg = deserialize_message(record.data, conv.DiagnosticArray)
                 if not conv.is_population_complete(msg):

@@ -114,6 +114,11 @@ def _assert_refused(result, processes, out, *named):
                                                                    "/nope"]),
     (["--count", "0"], ["--count", "0"]),
     (["--workers", "-1"], ["--workers", "-1"]),
+    (["--shards", "0"], ["--shards", "shards must be an integer >= 1", "got 0"]),
+    (["--shards", "5", "--count", "3"], ["--shards", "shards 5 > count 3",
+                                         "would have no meteoroid"]),
+    (["--namespace", "1run"], ["--namespace", "not a ROS namespace"]),
+    (["--domain-id", "0"], ["--domain-id", "1..232"]),
 ])
 def test_a_bad_parameter_is_refused_before_anything_starts(args, named, refused_run):
     _assert_refused(*refused_run(*args), *named)

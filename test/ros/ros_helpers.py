@@ -60,13 +60,20 @@ def run_isolated(command, env, *, timeout=180, check=True, cwd=None):
     return result
 
 
+def meteorot_run_command(out: Path, rock: Path, *extra, count=TEST_COUNT, seed=TEST_SEED,
+                         timeout=240) -> list:
+    """The `meteorot run` command line of the test population into `out`."""
+    settings = [f"--set={k}={v}" for k, v in TEST_SETTINGS.items()]
+    return [str(c) for c in (
+        sys.executable, HERE / "cli_main.py", "run", "--output", out, "--count", count,
+        "--seed", seed, f"--set=simulator.shape={rock}", *settings, "--no-plots", "--quiet",
+        "--timeout", timeout - 20, *extra)]
+
+
 def meteorot_run(out: Path, env, rock: Path, *extra, count=TEST_COUNT, seed=TEST_SEED,
                  timeout=240):
     """`meteorot run` of the test population into `out`; the CompletedProcess."""
-    settings = [f"--set={k}={v}" for k, v in TEST_SETTINGS.items()]
-    command = [sys.executable, HERE / "cli_main.py", "run", "--output", out,
-               "--count", count, "--seed", seed, f"--set=simulator.shape={rock}",
-               *settings, "--no-plots", "--quiet", "--timeout", timeout - 20, *extra]
+    command = meteorot_run_command(out, rock, *extra, count=count, seed=seed, timeout=timeout)
     return run_isolated(command, env, timeout=timeout)
 
 

@@ -18,6 +18,7 @@ import pytest
 from ros_helpers import DATA, TEST_COUNT, TEST_SEED, TEST_SETTINGS, load_summary, same
 from meteorot_ros.bags.reader import bag_info, read_bag
 from meteorot_ros.ros import conversions as conv
+from meteorot_ros.ros.topics import resolve
 
 GOLDEN = DATA / "golden_pipeline.json"
 
@@ -41,10 +42,12 @@ def test_every_stream_crosses_between_the_processes(pipeline_run):
     out, _ = pipeline_run
     info = bag_info(out / "bag")
     assert info.complete
+    # the relative names resolved in the run's (root) namespace
     for topic in conv.SIMULATOR_TOPICS + (conv.TOPIC_SUMMARY,):
-        assert topic in info.topics, topic
-        assert info.topics[topic].message_count > 0, topic
-        assert info.topics[topic].msgtype == conv.type_name(conv.TOPIC_TYPES[topic])
+        recorded = resolve(topic)
+        assert recorded in info.topics, recorded
+        assert info.topics[recorded].message_count > 0, topic
+        assert info.topics[recorded].msgtype == conv.type_name(conv.TOPIC_TYPES[topic])
     # the simulator's own stamps: every per-meteoroid stream names its meteoroid
     states = [conv.final_state_from_msg(m) for m in decoded(out / "bag", conv.TOPIC_FINAL_STATE)
               if not conv.is_population_complete(m)]
@@ -101,7 +104,7 @@ def test_bag_opens_with_rosbags_anyreader(pipeline_run):
     assert counts == {t: i.message_count for t, i in info.topics.items()}
     # a final state decoded by rosbags carries the same values as ours
     with AnyReader([out / "bag"], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-        conns = [c for c in reader.connections if c.topic == conv.TOPIC_FINAL_STATE]
+        conns = [c for c in reader.connections if c.topic == resolve(conv.TOPIC_FINAL_STATE)]
         first = next(reader.messages(connections=conns))
         msg = reader.deserialize(first[2], first[0].msgtype)
         assert msg.status[0].name.startswith("meteoroid_")

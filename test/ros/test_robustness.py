@@ -15,6 +15,7 @@ from meteorot_ros.bags.errors import IncompleteBagError
 from meteorot_ros.bags.reader import bag_info, read_bag
 from meteorot_ros.bags.repair import repair_bag
 from meteorot_ros.ros import conversions as conv
+from meteorot_ros.ros.topics import resolve
 
 
 def _params_file(path, rock, **simulator):
@@ -129,7 +130,7 @@ def test_replay_republishes_with_timing_and_clock(pipeline_run, tmp_path, ros_en
     report = json.loads(result.stdout.strip().splitlines()[-1])
     original = bag_info(reference / "bag")
     replayed = bag_info(tmp_path / "replayed")
-    for topic in conv.SIMULATOR_TOPICS:
+    for topic in map(resolve, conv.SIMULATOR_TOPICS):
         assert replayed.topics[topic].message_count == original.topics[topic].message_count
     expected = original.duration_ns * 1e-9 / RATE
     assert report["play_seconds"] == pytest.approx(expected, rel=0.25, abs=0.6)
@@ -167,10 +168,10 @@ def test_no_final_state_is_lost_in_a_burst(tmp_path, ros_env, rock_mesh):
     report = json.loads(result.stdout.strip().splitlines()[-1])
     assert report["statistics_status"] == 0, report
     info = bag_info(tmp_path / "bag")
-    assert info.topics[conv.TOPIC_FINAL_STATE].message_count == n + 1
+    assert info.topics[resolve(conv.TOPIC_FINAL_STATE)].message_count == n + 1
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["meteoroids"] == n
-    assert summary["counts"][conv.TOPIC_FINAL_STATE] == n + 1
+    assert summary["counts"][resolve(conv.TOPIC_FINAL_STATE)] == n + 1
 
 
 def test_meteorot_run_reports_a_mesh_the_simulator_refuses(tmp_path, ros_env):

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 
-from ros_helpers import TEST_COUNT, load_summary, meteorot_run, same
+from ros_helpers import TEST_COUNT, TEST_SEED, load_summary, meteorot_run, same
 
 from meteorot_ros.bags.reader import bag_info
 from meteorot_ros.ros.bag_states import final_states_from_bag
@@ -75,3 +75,107 @@ def test_simulator_meteoroids_are_the_campaigns(pipeline_run, tmp_path, rock_mes
         expected = {k: v for k, v in row.items()
                     if k not in ("wall_time", "configuration", "index")}
         assert same(expected, states[index]), index
+
+
+def test_two_runs_in_two_namespaces_do_not_see_each_other(pipeline_run, tmp_path, ros_env,
+                                                          rock_mesh):
+    """Two `meteorot run`s at the same time on one ROS domain (the test
+    session's, --domain-id) and one loopback, in namespaces /run_a and /run_b
+    (the latter split over 2 shards, seed 8): each bag holds only its own
+    namespace's streams (resolved names /run_x/meteorot/..., /run_x/clock),
+    only its own simulators' meteoroids and markers, and every message its
+    simulators published -- none of the other run's."""
+    import sys
+    from ros_helpers import HERE, meteorot_run_command, run_isolated
+    from meteorot_ros.ros import topics
+    reference, _ = pipeline_run
+    domain = ros_env["ROS_DOMAIN_ID"]
+    runs = {"run_a": (TEST_SEED, ()), "run_b": (TEST_SEED + 1, ("--shards", "2"))}
+    commands = [meteorot_run_command(tmp_path / ns, rock_mesh, "--namespace", ns,
+                                     "--domain-id", domain, *extra, seed=seed)
+                for ns, (seed, extra) in runs.items()]
+    result = run_isolated([sys.executable, HERE / "scenario_parallel.py", json.dumps(commands)],
+                          ros_env, timeout=300)
+    report = json.loads(result.stdout.strip().splitlines()[-1])
+    # they ran at the same time: both started before either ended
+    assert max(r["started"] for r in report) < min(r["ended"] for r in report)
+    assert all(f"ROS_DOMAIN_ID {domain}" in r["stdout"] for r in report), report
+    for ns, (seed, extra) in runs.items():
+        out = tmp_path / ns
+        info = bag_info(out / "bag")
+        assert info.complete
+        expected_topics = {topics.resolve(t, ns) for t in topics.NAMESPACED_SIMULATOR_TOPICS}
+        expected_topics |= {f"/{ns}/clock", f"/{ns}/meteorot/summary"}
+        assert set(info.topics) == expected_topics, (ns, sorted(info.topics))
+        states, markers = _states(out)
+        sources = ([f"/{ns}/simulator"] if not extra else
+                   [f"/{ns}/shard_0/simulator", f"/{ns}/shard_1/simulator"])
+        assert sorted(markers) == sources
+        assert all(m.seed == seed for m in markers.values())
+        assert sorted(states) == list(range(TEST_COUNT))
+        summary = load_summary(out)
+        assert summary["counts"] == summary["expected"]
+        assert summary["counts"][f"/{ns}/meteorot/final_state"] == TEST_COUNT + len(sources)
+    # run_a is the reference population (seed 7) in another namespace: the same
+    # meteoroids; run_b (seed 8) is another population
+    assert same(_states(tmp_path / "run_a")[0], _states(reference)[0])
+    assert not same(_states(tmp_path / "run_b")[0], _states(reference)[0])
+
+
+def test_a_run_with_sim_time_completes(pipeline_run, tmp_path, ros_env, rock_mesh):
+    """Both nodes with use_sim_time true (their clocks follow /clock, which
+    stops with the simulator's last message): the run completes by itself,
+    the bag and the summary are written and equal the reference run's."""
+    reference, _ = pipeline_run
+    out = tmp_path / "sim_time"
+    meteorot_run(out, ros_env, rock_mesh, "--set", "simulator.use_sim_time=true",
+                 "--set", "statistics.use_sim_time=true", timeout=120)
+    params = (out / "params.yaml").read_text()
+    assert params.count("use_sim_time: true") == 2
+    assert bag_info(out / "bag").complete
+    assert same(_states(out)[0], _states(reference)[0])
+    summary = load_summary(out)
+    assert summary["counts"] == summary["expected"]
+    assert same(summary["summaries"], load_summary(reference)["summaries"])
+
+
+def test_launch_and_run_refuse_shards_that_cannot_split_the_population():
+    """The shard plan that `meteorot run --shards` and the launch file share
+    (ros/shards.py, ROS-free): shards:=0 and more shards than meteoroids are
+    refused with one line; otherwise disjoint, non-empty, contiguous ranges,
+    and the names and remappings of every node."""
+    import pytest
+    from meteorot_ros.ros import shards
+    with pytest.raises(ValueError, match=r"shards must be an integer >= 1.*got 0"):
+        shards.run_plan(10, 0)
+    with pytest.raises(ValueError, match=r"shards 4 > count 3: 1 simulator\(s\) would have "
+                                         r"no meteoroid"):
+        shards.run_plan(3, 4)
+    with pytest.raises(ValueError, match="not a ROS namespace"):
+        shards.run_plan(3, 1, namespace="1run")
+    assert shards.shard_ranges(5, 7, 3) == [(5, 3), (8, 2), (10, 2)]
+    assert shards.shard_ranges(0, 3, 3) == [(0, 1), (1, 1), (2, 1)]
+    stats, *sims = shards.run_plan(5, 2, namespace="run_a", clock_in_namespace=True)
+    assert (stats.name, stats.namespace, stats.parameters) == ("statistics", "/run_a",
+                                                               {"shards": 2})
+    assert stats.remappings == (("/clock", "/run_a/clock"),)
+    assert [s.namespace for s in sims] == ["/run_a/shard_0", "/run_a/shard_1"]
+    assert [s.parameters for s in sims] == [{"first_index": 0, "count": 3},
+                                            {"first_index": 3, "count": 2,
+                                             "publish_clock": False}]
+    assert ("meteorot/final_state", "/run_a/meteorot/final_state") in sims[1].remappings
+    assert sims[1].ros_arguments()[:4] == ["-r", "__ns:=/run_a/shard_1", "-r",
+                                           "meteorot/final_state:=/run_a/meteorot/final_state"]
+    # one simulator in the root namespace: no namespace, no remapping (the default run)
+    stats, sim = shards.run_plan(4)
+    assert sim.ros_arguments() == ["-p", "first_index:=0", "-p", "count:=4"]
+
+
+def test_the_launch_file_uses_the_shared_plan():
+    """launch/meteorot.launch.py (not runnable here: `launch` is not
+    installed) takes its nodes from shards.run_plan, so its refusals are the
+    ones tested above."""
+    from ros_helpers import ROOT
+    text = (ROOT / "launch" / "meteorot.launch.py").read_text()
+    assert "from meteorot_ros.ros.shards import run_plan" in text
+    assert "divmod" not in text and "run_plan(count, shards" in text
