@@ -80,7 +80,7 @@ SIMULATOR = _table(
               "folder holding the shape sets (empty: the package's shapes/)"),
     Parameter("shape", STRING, "",
               "one mesh file for every meteoroid instead of the shape sets (empty: shape sets)"),
-    Parameter("count", INTEGER, 10, "number of meteoroids this simulator integrates",
+    Parameter("count", INTEGER, 100, "number of meteoroids this simulator integrates",
               range=(0, 100_000_000)),
     Parameter("first_index", INTEGER, 0,
               "population index (and meteoroid id) of the first meteoroid: shards use "
@@ -103,7 +103,7 @@ SIMULATOR = _table(
               range=(1.0, 1.0e6), read_only=False),
     Parameter("trajectory_depth", INTEGER, topics.TRAJECTORY_DEPTH,
               "KEEP_LAST depth of the trajectory streams", range=(1, 1_000_000)),
-    Parameter("workers", INTEGER, 1, "integrator processes (1: in this process)",
+    Parameter("workers", INTEGER, 2, "integrator processes (1: in this process)",
               range=(1, 256)),
     Parameter("publish_clock", BOOL, True, "publish /clock (sim time)"),
     Parameter("wait_for_subscribers", INTEGER, 1,
