@@ -26,6 +26,7 @@ ROS_LAYERS = ("meteorot_ros.ros", "meteorot_ros.cli",   # may import rclpy
 # modules of the ROS layers that the `meteorot run` parent uses before it starts
 # a node, and so must not import rclpy either
 ROS_FREE_IN_ROS_LAYERS = ("meteorot_ros.ros.topics", "meteorot_ros.ros.parameters",
+                          "meteorot_ros.ros.parameter_docs", "meteorot_ros.ros.shards",
                           "meteorot_ros.ros.dds", "meteorot_ros.cli.run")
 BLOCKED = ("rclpy", "geometry_msgs", "nav_msgs", "std_msgs", "builtin_interfaces",
            "diagnostic_msgs", "visualization_msgs", "rosgraph_msgs", "rcl_interfaces")

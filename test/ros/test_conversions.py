@@ -222,4 +222,7 @@ def test_console_scripts_and_launch_file():
     names = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
     assert "generate_launch_description" in names
     text = (ROOT / "launch" / "meteorot.launch.py").read_text()
-    assert 'executable="simulator"' in text and 'executable="statistics"' in text
+    # the executables are the node names of the shared run plan (ros/shards.py)
+    assert "executable=node.name" in text
+    from meteorot_ros.ros.shards import run_plan
+    assert [n.name for n in run_plan(4, 2)] == ["statistics", "simulator", "simulator"]
