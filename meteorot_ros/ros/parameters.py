@@ -80,7 +80,7 @@ SIMULATOR = _table(
               "folder holding the shape sets (empty: the package's shapes/)"),
     Parameter("shape", STRING, "",
               "one mesh file for every meteoroid instead of the shape sets (empty: shape sets)"),
-    Parameter("count", INTEGER, 10, "number of meteoroids this simulator integrates",
+    Parameter("count", INTEGER, 100, "number of meteoroids this simulator integrates",
               range=(0, 100_000_000)),
     Parameter("first_index", INTEGER, 0,
               "population index (and meteoroid id) of the first meteoroid: shards use "
@@ -103,7 +103,7 @@ SIMULATOR = _table(
               range=(1.0, 1.0e6), read_only=False),
     Parameter("trajectory_depth", INTEGER, topics.TRAJECTORY_DEPTH,
               "KEEP_LAST depth of the trajectory streams", range=(1, 1_000_000)),
-    Parameter("workers", INTEGER, 1, "integrator processes (1: in this process)",
+    Parameter("workers", INTEGER, 2, "integrator processes (1: in this process)",
               range=(1, 256)),
     Parameter("publish_clock", BOOL, True, "publish /clock (sim time)"),
     Parameter("wait_for_subscribers", INTEGER, 1,
@@ -145,10 +145,18 @@ STATISTICS = _table(
     Parameter("bootstrap_seed", INTEGER, 0,
               "seed of the bootstrap generator (same input, same errors)", range=(0, 2**31 - 1)),
     Parameter("topics", STRING_ARRAY, topics.SIMULATOR_TOPICS,
-              "topics to record (standard types, see docs/ros-interface.md)"),
+              "topics to record (relative names resolve in the node's namespace)"),
 )
 
 NODES = {"simulator": SIMULATOR, "statistics": STATISTICS}
+
+# what rclpy declares on every node itself: accepted for either node (in a
+# parameter file, by `meteorot run --set`), never declared by the nodes
+BUILTIN = _table(
+    Parameter("use_sim_time", BOOL, False,
+              "ROS built-in: the node clock follows /clock (simulation time)",
+              read_only=False),
+)
 
 
 # --- the nodes' descriptors ---------------------------------------------------------
@@ -253,7 +261,7 @@ def check_parameters(params: dict) -> dict:
     for node, values in params.items():
         if node not in NODES:
             raise ValueError(f"unknown node {node!r} (the nodes: {', '.join(NODES)})")
-        table = NODES[node]
+        table = {**NODES[node], **BUILTIN}
         checked = defaults(node)
         for name, value in (values or {}).items():
             if name not in table:
@@ -330,11 +338,12 @@ def check_simulator(values: dict) -> None:
 
 def check_statistics(values: dict) -> None:
     """The statistics node's rules beyond kinds and ranges."""
-    unknown = [t for t in values["topics"] if t not in topics.TOPICS]
+    unknown = [t for t in values["topics"] if topics.interface_name(t) is None]
     if unknown:
         raise ValueError(f"parameter statistics.topics: unknown topic(s) {', '.join(unknown)} "
-                         f"(known: {', '.join(topics.TOPICS)})")
-    if topics.TOPIC_FINAL_STATE not in values["topics"]:
+                         f"(known: {', '.join(topics.TOPICS)}, relative to the node's "
+                         f"namespace, or resolved in another one)")
+    if topics.TOPIC_FINAL_STATE not in [topics.interface_name(t) for t in values["topics"]]:
         raise ValueError(f"parameter statistics.topics must include {topics.TOPIC_FINAL_STATE}")
     if values["bag_path"] and Path(values["bag_path"]).exists():
         raise ValueError(f"parameter statistics.bag_path: {values['bag_path']} already exists")
