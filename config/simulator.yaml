@@ -13,6 +13,7 @@
     size: 0.01                    # D, equal-volume diameter [m]
     density: 1600.0               # [kg m^-3]
     shadowing: true
+    release_measure: time         # time | true_anomaly (uniform in time / in true anomaly)
     comet: encke
     shape_sets: [clay, fragments, gravel]
     shapes_directory: ""          # "": the package's shapes/

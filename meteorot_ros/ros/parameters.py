@@ -30,6 +30,7 @@ from pathlib import Path
 
 from meteorot_ros.physics.drag import INTERACTIONS, check_interaction
 from meteorot_ros.physics.gas import GAS_MODEL_NAMES, gas_model
+from meteorot_ros.population.orbit import DEFAULT_RELEASE_MEASURE, RELEASE_MEASURES
 from meteorot_ros.ros import topics
 
 DOUBLE, INTEGER, STRING, BOOL, STRING_ARRAY = ("double", "integer", "string", "bool",
@@ -73,6 +74,10 @@ SIMULATOR = _table(
               range=(1e-5, 10.0)),
     Parameter("density", DOUBLE, 1600.0, "bulk density [kg m^-3]", range=(1.0, 2.0e4)),
     Parameter("shadowing", BOOL, True, "facet self-shadowing"),
+    Parameter("release_measure", STRING, DEFAULT_RELEASE_MEASURE,
+              "release points on the orbit uniform in time or in true anomaly (the "
+              "paper's reading), both weighted by the gas production rate",
+              choices=tuple(RELEASE_MEASURES)),
     Parameter("comet", STRING, "encke", "comet preset", choices=("encke",)),
     Parameter("shape_sets", STRING_ARRAY, ("clay", "fragments", "gravel"),
               "shape sets to draw meteoroids from (folders of shapes_directory)"),

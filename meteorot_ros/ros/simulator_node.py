@@ -90,7 +90,7 @@ def campaign_config(params: dict):
         interactions=(params["interaction"],), sizes=(float(params["size"]),),
         shape_sets=tuple(params["shape_sets"]),
         shapes_directory=params["shapes_directory"] or None,
-        shadowing=bool(params["shadowing"]),
+        shadowing=bool(params["shadowing"]), release_measure=params["release_measure"],
         integrator=tuple(sorted(parameters.integrator_settings(params).items())))
 
 

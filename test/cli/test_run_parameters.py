@@ -92,6 +92,8 @@ def _assert_refused(result, processes, out, *named):
                                                   "M2002-050, M2002-002, J1995-100"]),
     (["--set", "simulator.interaction=sticky"], ["simulator.interaction", "'sticky'",
                                                 "specular, diffuse"]),
+    (["--set", "simulator.release_measure=orbit"], ["simulator.release_measure", "'orbit'",
+                                                   "time, true_anomaly"]),
     (["--set", "simulator.sizee=0.01"], ["simulator.sizee", "unknown", "gas_model",
                                         "size", "exit_when_done"]),
     (["--set", "statistics.size=0.01"], ["statistics.size", "not a parameter of the "

@@ -77,6 +77,26 @@ def test_simulator_meteoroids_are_the_campaigns(pipeline_run, tmp_path, rock_mes
         assert same(expected, states[index]), index
 
 
+def test_simulator_release_measure_is_the_campaigns(rock_mesh):
+    """simulator.release_measure reaches the campaign configuration the node
+    flies with: the same draws, released where that measure puts them."""
+    import numpy as np
+    from meteorot_ros.population.meteoroid import WorkerContext
+    from meteorot_ros.ros import simulator_node
+    params = {name: default for name, (default, _) in simulator_node.PARAMETERS.items()}
+    params.update(shape=str(rock_mesh), count=8)
+    releases = {}
+    for measure in ("time", "true_anomaly"):
+        config = simulator_node.campaign_config({**params, "release_measure": measure})
+        assert config.release_measure == measure
+        context = WorkerContext(config)
+        sampler = context.samplers[config.gas_models[0]]
+        releases[measure] = [sampler.sample(np.random.default_rng(i))[0] for i in range(8)]
+    # one uniform draw each: the true-anomaly release of the same draw lies nearer the Sun
+    assert all(near <= far for near, far in zip(releases["true_anomaly"], releases["time"]))
+    assert releases["true_anomaly"] != releases["time"]
+
+
 def test_two_runs_in_two_namespaces_do_not_see_each_other(pipeline_run, tmp_path, ros_env,
                                                           rock_mesh):
     """Two `meteorot run`s at the same time on one ROS domain (the test
