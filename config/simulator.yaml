@@ -30,6 +30,7 @@
     max_publish_rate: 2000.0      # trajectory messages per wall second (may change at run time)
     trajectory_depth: 1000        # KEEP_LAST depth of the trajectory streams
     publish_clock: true
+    parent_frame: world           # the comet frame's parent on /tf_static (live, with tf2_msgs)
     # execution
     workers: 2                    # integrator processes (spawned, never forked)
     wait_for_subscribers: 1       # final-state subscribers to wait for (0: none)

@@ -10,5 +10,6 @@
     n_bootstrap: 1000             # bootstrap resamples (statistical errors)
     bootstrap_seed: 0
     exit_when_complete: true
+    parent_frame: world           # the comet frame's parent on the bag's /tf_static
     topics: [/meteorot/final_state, /meteorot/inertia, /meteorot/odometry,
              /meteorot/wrench, /meteorot/marker, /clock]

@@ -14,6 +14,10 @@ then ``sys.prefix``) and builds what an MCAP bag needs for a type:
   rosidl_generator_type_description: sha256 of a fixed JSON rendering of the
   type description without default values).
 
+A type that no prefix installs but the project writes itself (``EMBEDDED_MSGS``:
+tf2_msgs/msg/TFMessage, which is not on PyPI) is read from its .msg text held
+here, so its schema and hash come out exactly as for an installed one.
+
 Type names are accepted as ``pkg/msg/Type`` or ``pkg/Type``.  Never imports
 rclpy.
 """
@@ -31,6 +35,7 @@ from pathlib import Path
 
 __all__ = [
     "DEFINITION_SEPARATOR",
+    "EMBEDDED_MSGS",
     "MessageDefinitionError",
     "MsgField",
     "MsgSpec",
@@ -49,6 +54,12 @@ __all__ = [
 ]
 
 DEFINITION_SEPARATOR = "=" * 80
+
+# .msg texts of the types the project writes without their package installed
+# (ros2/geometry2, tf2_msgs/msg/TFMessage.msg); used only when no prefix has it
+EMBEDDED_MSGS = {
+    "tf2_msgs/msg/TFMessage": "geometry_msgs/TransformStamped[] transforms\n",
+}
 
 # .msg primitive type -> type_description_interfaces/FieldType id (scalar).
 # ROS 2 maps the legacy .msg `char` to uint8 and `byte` to octet.
@@ -196,7 +207,12 @@ def parse_msg(text: str, msgtype: str) -> MsgSpec:
 
 @lru_cache(maxsize=512)
 def _load_spec_cached(msgtype: str, prefixes: tuple[Path, ...]) -> MsgSpec:
-    path = find_msg_file(msgtype, prefixes)
+    try:
+        path = find_msg_file(msgtype, prefixes)
+    except MessageDefinitionError:
+        if msgtype in EMBEDDED_MSGS:
+            return parse_msg(EMBEDDED_MSGS[msgtype], msgtype)
+        raise
     return parse_msg(path.read_text(encoding="utf-8"), msgtype)
 
 

@@ -72,6 +72,10 @@ def _play(player, args, domain, stop) -> int:
     print(f"meteorot replay: {args.bag}: {info.message_count} messages over "
           f"{info.duration_ns * 1e-9:.1f} s, at rate {args.rate:g} "
           f"(ROS_DOMAIN_ID {domain}, discovery LOCALHOST)", flush=True)
+    if player.skipped:
+        print(f"meteorot replay: not replaying {', '.join(player.skipped)}: their message "
+              f"package is not installed here (tf2_msgs comes with a ROS installation)",
+              flush=True)
     if args.wait_for_subscribers > 0 and not player.wait_for_subscribers(
             args.wait_for_subscribers, 30.0):
         print("meteorot replay: not every topic has its subscribers; playing anyway",

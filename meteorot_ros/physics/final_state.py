@@ -97,6 +97,20 @@ class FinalState:
     energy_ratio: float           # E_rot / (m v^2 / 2)
     tensile_stress: float         # (pi^2/2) rho_m D^2 f^2 [Pa]
 
+    # where on the sunlit hemisphere the flight starts (unit vector, comet
+    # frame, Sun along +x). The flight itself -- every vector above -- is
+    # integrated and recorded along +x (the release frame); the published
+    # poses are that flight turned by `spin.release_rotation` of this
+    # direction. The default, +x, is a flight released at the subsolar point
+    # (`eject` alone; records made before the field existed).
+    release_direction_x: float = 1.0
+    release_direction_y: float = 0.0
+    release_direction_z: float = 0.0
+
+    @property
+    def release_direction(self) -> tuple:
+        return (self.release_direction_x, self.release_direction_y, self.release_direction_z)
+
     @property
     def ejected(self) -> bool:
         return self.outcome == Outcome.EJECTED.value
@@ -107,9 +121,12 @@ class FinalState:
 
     @classmethod
     def from_row(cls, row) -> "FinalState":
-        """Inverse of `as_row`; accepts any mapping with the field names."""
+        """Inverse of `as_row`; accepts any mapping with the field names (a field
+        with a default may be missing: a record made before it existed)."""
         values = {}
         for field in dataclasses.fields(cls):
+            if field.default is not dataclasses.MISSING and field.name not in row:
+                continue
             value = row[field.name]
             if field.type in ("int",):
                 value = int(value)

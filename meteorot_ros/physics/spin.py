@@ -32,6 +32,43 @@ def rotate(q_xyzw, vector) -> np.ndarray:
     return v + w * t + np.cross(u, t)
 
 
+def quaternion_multiply(a_xyzw, b_xyzw) -> np.ndarray:
+    """The Hamilton product a (x) b of two (x, y, z, w) quaternions: rotate by b, then a."""
+    ax, ay, az, aw = (float(v) for v in a_xyzw)
+    bx, by, bz, bw = (float(v) for v in b_xyzw)
+    return np.array([aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw,
+                     aw * bw - ax * bx - ay * by - az * bz])
+
+
+def conjugate(q_xyzw) -> np.ndarray:
+    """The inverse rotation of a unit quaternion (x, y, z, w)."""
+    x, y, z, w = (float(v) for v in q_xyzw)
+    return np.array([-x, -y, -z, w])
+
+
+def release_rotation(direction) -> np.ndarray:
+    """The unit quaternion (x, y, z, w) turning +x onto the unit vector `direction`.
+
+    The flight is integrated along +x (physics spec section 1: the gas flow
+    is radial, so any release point is a rotation of this one); a meteoroid
+    released at `direction` flies this flight turned by this rotation. Of
+    all rotations taking +x onto d it is the shortest arc, about the axis
+    x cross d = (0, -d_z, d_y) by the angle acos(d_x): that fixes the roll
+    about the radial (the flight's y, z axes are the comet frame's y, z
+    turned with it). Defined for every d but -x; release directions lie on
+    the sunlit hemisphere d_x > 0.
+    """
+    dx, dy, dz = (float(v) for v in direction)
+    q = np.array([0.0, -dz, dy, 1.0 + dx])
+    norm = float(np.linalg.norm(q))
+    if not norm > 1e-12:
+        raise ValueError(f"release direction {direction!r}: no rotation from +x "
+                         f"(zero or -x)")
+    return q / norm
+
+
 def classify(inertia, dynamic_inertia: float, tolerance: float = PRINCIPAL_TOLERANCE) -> RotationMode:
     i1, i2, i3 = (float(v) for v in inertia)
     if not math.isfinite(dynamic_inertia):

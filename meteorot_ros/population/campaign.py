@@ -28,7 +28,7 @@ from pathlib import Path
 
 from .config import ID_STRIDE, CampaignConfig, fingerprint_differences, fingerprint_digest
 from .executors import execute_dask, execute_processes, execute_serial
-from .results_store import Batch, ResultsStore
+from .results_store import RESULTS_SCHEMA, Batch, ResultsStore
 
 MAX_BATCH = 16
 
@@ -96,16 +96,30 @@ def check_resumable(store: ResultsStore, manifest: dict, fingerprint: dict) -> N
         f"(folder -> this campaign){hint}; use another --out folder")
 
 
+def check_results_schema(store: ResultsStore, manifest: dict) -> None:
+    """Refuse to add rows of another results schema to a folder's part files."""
+    schema = int(manifest.get("results_schema", 1))
+    if schema != RESULTS_SCHEMA and store.batches():
+        raise ValueError(
+            f"{store.root} holds results of schema {schema} (written before the "
+            f"release_direction_x/y/z columns existed); this version writes schema "
+            f"{RESULTS_SCHEMA}, and one folder never mixes the two: its flights are the "
+            f"same, so rerun the campaign into another --out folder (meteorot report "
+            f"still reads this one, with release direction +x)")
+
+
 def _open_manifest(store: ResultsStore, config: CampaignConfig, fingerprint: dict,
                    per_config: int) -> dict:
     """campaign.json for this call: checked against the folder's, then rewritten."""
     if store.exists():
         manifest = store.read_manifest()
         check_resumable(store, manifest, fingerprint)
+        check_results_schema(store, manifest)
         manifest["per_config"] = max(int(manifest.get("per_config", 0)), per_config)
     else:
         manifest = {"name": config.name, "fingerprint": fingerprint, "per_config": per_config}
     manifest["fingerprint_sha256"] = fingerprint_digest(fingerprint)
+    manifest["results_schema"] = RESULTS_SCHEMA
     manifest["config"] = {**config.as_dict(), "per_config": manifest["per_config"]}
     manifest["configurations"] = [
         {"index": c.index, "gas_model": c.gas.name, "interaction": c.interaction,

@@ -5,7 +5,9 @@ generator, `numpy.random.default_rng(SeedSequence(seed, spawn_key=(c, i)))`,
 in a fixed order: the shape (uniform over all shapes of the chosen sets,
 sorted by set and file name), the attitude (`ejection.random_attitude`), the
 release point (`orbit.ReleaseSampler`, production-weighted on the comet's
-orbit). Results therefore never depend on which worker ran what, on the
+orbit), and last the release direction on the sunlit hemisphere
+(`sunlit_direction`; drawn after the others, so adding it changed none of
+them nor any flight: it only turns the published flight). Results therefore never depend on which worker ran what, on the
 batch size or on the executor -- nor on whether a campaign or the ROS
 simulator node (which uses this same `WorkerContext`) ran it.
 
@@ -16,7 +18,9 @@ per shape (`drag.DirectionTable.for_body`, also cached on disk).
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,6 +40,7 @@ class MeteoroidDraw:
     r_au: float
     true_anomaly: float             # [deg]
     seed: int                       # 63-bit integer recorded in the FinalState
+    release_direction: tuple = (1.0, 0.0, 0.0)   # unit vector, comet frame (Sun: +x)
 
     @property
     def meteoroid_id(self) -> int:
@@ -44,6 +49,21 @@ class MeteoroidDraw:
 
 def meteoroid_seed_sequence(seed: int, configuration: int, index: int) -> np.random.SeedSequence:
     return np.random.SeedSequence(int(seed), spawn_key=(int(configuration), int(index)))
+
+
+def sunlit_direction(rng: np.random.Generator) -> tuple:
+    """A release direction on the sunlit hemisphere (Sun along +x of `comet`).
+
+    Weighted by the insolation: the density on the hemisphere is
+    proportional to cos(solar zenith) = d_x, since the local production of
+    sublimating gas, and with it the meteoroids it lifts, scales with the
+    absorbed sunlight. So cos(zenith) = sqrt(u) (its CDF is mu^2), azimuth
+    uniform; two uniform draws, u first.
+    """
+    mu = math.sqrt(float(rng.random()))
+    phi = 2.0 * math.pi * float(rng.random())
+    s = math.sqrt(max(0.0, 1.0 - mu * mu))
+    return (mu, s * math.cos(phi), s * math.sin(phi))
 
 
 def draw_meteoroid(seed: int, configuration: int, index: int, n_shapes: int,
@@ -56,7 +76,9 @@ def draw_meteoroid(seed: int, configuration: int, index: int, n_shapes: int,
     attitude = tuple(float(x) for x in random_attitude(rng))
     r_au, nu = sampler.sample(rng)
     recorded = int(sequence.generate_state(1, np.uint64)[0] >> np.uint64(1))
-    return MeteoroidDraw(configuration, index, shape_index, attitude, r_au, nu, recorded)
+    direction = sunlit_direction(rng)           # after every other draw
+    return MeteoroidDraw(configuration, index, shape_index, attitude, r_au, nu, recorded,
+                         direction)
 
 
 @dataclass(frozen=True)
@@ -116,6 +138,9 @@ class WorkerContext:
                       shadowing=self.config.shadowing, settings=self.settings,
                       meteoroid_id=draw.meteoroid_id, seed=draw.seed, table=self.table(body),
                       sample_interval=sample_interval, on_sample=on_sample)
+        dx, dy, dz = draw.release_direction
+        state = dataclasses.replace(state, release_direction_x=dx, release_direction_y=dy,
+                                    release_direction_z=dz)
         return Flight(draw, body, state)
 
     def simulate(self, configuration: int, index: int) -> dict:

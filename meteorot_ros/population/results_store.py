@@ -25,6 +25,10 @@ RESULTS_DIR = "results.parquet"
 LOCK_FILE = ".campaign.lock"
 PART_PATTERN = re.compile(r"^part-c(\d+)-i(\d+)-(\d+)\.parquet$")
 EXTRA_COLUMNS = ("configuration", "index")
+# version of the results' columns, recorded in campaign.json: 2 added
+# release_direction_x/y/z (the flights, and so the fingerprint, are unchanged);
+# a folder without it holds version-1 parts
+RESULTS_SCHEMA = 2
 
 
 @dataclass(frozen=True)

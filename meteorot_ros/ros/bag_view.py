@@ -1,10 +1,13 @@
 """A 3-D view of a bag: the markers at their poses in the `comet` frame.
 
-Everything drawn comes from the bag's own messages, decoded through
-`conversions`: the Marker meshes (TRIANGLE_LIST, body frame) placed at their
-recorded poses, the Odometry positions as flight paths, and the nucleus
-radius from the first sample of each flight (the release point lies on the
-surface). Meteoroids are centimetres across and fly 100 km, so the meshes
+Everything drawn comes from the bag's own messages: the Marker meshes
+(TRIANGLE_LIST, body frame, decoded through `conversions`) placed at their
+recorded poses (ADD only; a DELETE ends a meteoroid's markers), the bag's
+/tf transforms comet -> meteoroid_<id> as flight paths (`bags.transforms`;
+a bag without /tf falls back to the Odometry positions), and the nucleus
+radius from the first transform of each flight (the release point lies on
+the surface). Each meteoroid leaves from its own release direction on the
+sunlit hemisphere (Sun along +x), so the paths fan out into a coma. Meteoroids are centimetres across and fly 100 km, so the meshes
 are enlarged by a stated factor; the right panel shows one meteoroid's
 successive markers side by side at their true attitudes (its tumbling).
 """
@@ -18,17 +21,30 @@ import numpy as np
 
 
 def load_view_data(bag, *, allow_incomplete: bool = False):
-    """{meteoroid id: {"markers": [(t, Marker)], "path": (N, 3) positions}}."""
+    """{meteoroid id: {"markers": [(t, Marker)], "path": (N, 3) positions}}.
+
+    Paths from the bag's /tf (comet -> meteoroid_<id>), or from its Odometry
+    when it has no /tf (a bag recorded before the recorder wrote TF)."""
     from rclpy.serialization import deserialize_message
-    from meteorot_ros.bags.reader import read_bag
+    from meteorot_ros.bags.reader import bag_info, read_bag
+    from meteorot_ros.bags.transforms import decode_tf_message
     from meteorot_ros.ros import conversions as conv
+    has_tf = conv.TOPIC_TF in bag_info(bag, allow_incomplete=allow_incomplete).topics
+    paths = conv.TOPIC_TF if has_tf else conv.TOPIC_ODOMETRY
     data = {}
-    for record in read_bag(bag, topics=[conv.TOPIC_MARKER, conv.TOPIC_ODOMETRY],
+    for record in read_bag(bag, topics=[conv.TOPIC_MARKER, paths],
                            allow_incomplete=allow_incomplete):
         if record.topic == conv.TOPIC_MARKER:
             msg = deserialize_message(record.data, conv.Marker)
             entry = data.setdefault(int(msg.id), {"markers": [], "path": []})
-            entry["markers"].append((conv.stamp_to_seconds(msg.header.stamp), msg))
+            if msg.action == conv.Marker.ADD:
+                entry["markers"].append((conv.stamp_to_seconds(msg.header.stamp), msg))
+        elif record.topic == conv.TOPIC_TF:
+            for t in decode_tf_message(record.data):
+                if t.parent == conv.COMET_FRAME:
+                    mid = conv.meteoroid_id_from_frame(t.child)
+                    data.setdefault(mid, {"markers": [], "path": []})["path"].append(
+                        t.translation)
         else:
             msg = deserialize_message(record.data, conv.Odometry)
             mid = conv.meteoroid_id_of(msg)
@@ -83,18 +99,23 @@ def render_bag_view(bag, path, *, max_meteoroids: int = 12, title: str | None = 
             poly = Poly3DCollection(_triangles(msg, enlarge), facecolor=colour,
                                     edgecolor="none", alpha=0.9)
             ax.add_collection3d(poly)
-    lim = 1.05 * extent
-    side = max(0.12 * lim, 1.5 * radius, max(float(np.max(np.abs(data[i]["path"][:, 1:])))
-                                             for i in ids if len(data[i]["path"])) * 1.2)
-    ax.set_xlim(-1.2 * radius, lim)
-    ax.set_ylim(-side, side)
-    ax.set_zlim(-side, side)
-    ax.set_box_aspect((lim + 1.2 * radius, 2 * side, 2 * side))
+    points = np.vstack([data[i]["path"] for i in ids if len(data[i]["path"])]
+                       + [np.zeros((1, 3))])
+    low = np.minimum(points.min(axis=0), -1.2 * radius)
+    high = np.maximum(points.max(axis=0), 1.2 * radius)
+    pad = 0.05 * (high - low)
+    low, high = low - pad, high + pad
+    ax.set_xlim(low[0], high[0])
+    ax.set_ylim(low[1], high[1])
+    ax.set_zlim(low[2], high[2])
+    ax.set_box_aspect(tuple(high - low))
+    ax.view_init(elev=24, azim=-60)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
-    ax.set_title(f"{len(ids)} meteoroids in the comet frame (meshes x{enlarge:g}),\n"
-                 f"nucleus R = {radius / 1e3:.2f} km, from {Path(bag).name}", fontsize=10)
+    ax.set_title(f"{len(ids)} meteoroids in the comet frame (Sun along +x, meshes "
+                 f"x{enlarge:g}),\npaths from /tf, nucleus R = {radius / 1e3:.2f} km, "
+                 f"from {Path(bag).name}", fontsize=10)
 
     # one meteoroid: its markers side by side, true attitudes, in flight order
     mid = max(ids, key=lambda i: len(data[i]["markers"]))

@@ -18,7 +18,18 @@ name and hardware_id `meteoroid_<id>`, message = outcome, level OK for
 `population_complete` status (see `population_complete_msg`), so that in the
 reliable, ordered stream of one publisher it follows the last final state.
 
-Stamps are simulation time (`stamp_from_seconds`).
+Stamps are simulation time (`stamp_from_seconds`), from `sim_time.SIM_EPOCH_NS`.
+
+Release direction. A flight is integrated along +x; meteoroid <id> is
+published turned by `physics.spin.release_rotation` of its final state's
+release direction (`release_quaternion`): its pose in `comet` (position and
+orientation), and so its Marker and TF, are turned; what is in the body frame
+(Odometry twist, WrenchStamped, InertiaStamped, the Marker's points) does not
+turn with it and is published as integrated, bit for bit.
+
+TF. `odometry_transform` is the comet -> meteoroid_<id> transform of an
+Odometry (its pose, its stamp); `bags.transforms` writes it as TFMessage CDR
+for the bag, `tf_message` builds the live message where tf2_msgs exists.
 """
 
 from __future__ import annotations
@@ -38,11 +49,14 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker
 
+from meteorot_ros.bags.transforms import Transform
 from meteorot_ros.physics.final_state import FinalState, Outcome
-from meteorot_ros.physics.spin import rotate
+from meteorot_ros.physics.spin import conjugate, quaternion_multiply, release_rotation, rotate
+from meteorot_ros.shape_library.meshes import decimate_mesh  # noqa: F401  (the Marker mesh)
 from meteorot_ros.ros.topics import (SIMULATOR_TOPICS, TOPIC_CLOCK,  # noqa: F401
                                      TOPIC_FINAL_STATE, TOPIC_INERTIA, TOPIC_MARKER,
                                      TOPIC_ODOMETRY, TOPIC_SUMMARY, TOPIC_WRENCH)
+from meteorot_ros.ros.topics import TOPIC_TF, TOPIC_TF_STATIC  # noqa: F401
 
 COMET_FRAME = "comet"
 METEOROID_FRAME_PREFIX = "meteoroid_"
@@ -133,6 +147,8 @@ def meteoroid_id_of(msg) -> int:
 # --- final state ----------------------------------------------------------------
 
 _FIELD_TYPES = {f.name: f.type for f in dataclasses.fields(FinalState)}
+_DEFAULTED = {f.name for f in dataclasses.fields(FinalState)
+              if f.default is not dataclasses.MISSING}
 
 
 def _format_value(value) -> str:
@@ -178,10 +194,12 @@ def final_state_to_msg(state: FinalState, stamp_seconds: float) -> DiagnosticArr
 
 def final_state_from_status(status: DiagnosticStatus) -> FinalState:
     values = {kv.key: kv.value for kv in status.values}
-    missing = [name for name in _FIELD_TYPES if name not in values]
+    missing = [name for name in _FIELD_TYPES if name not in values and name not in _DEFAULTED]
     if missing:
         raise ValueError(f"final state {status.name}: missing fields {', '.join(missing)}")
-    return FinalState(**{name: _parse_value(name, values[name]) for name in _FIELD_TYPES})
+    # a field with a default (release_direction_*) is absent from older bags
+    return FinalState(**{name: _parse_value(name, values[name]) for name in _FIELD_TYPES
+                         if name in values})
 
 
 def is_population_complete(msg: DiagnosticArray) -> bool:
@@ -267,17 +285,39 @@ def _pose(position, attitude) -> Pose:
                                        z=float(attitude[2]), w=float(attitude[3])))
 
 
-def sample_to_odometry(sample, meteoroid_id: int, time_offset: float = 0.0) -> Odometry:
+def release_quaternion(state: FinalState) -> np.ndarray:
+    """The rotation (x, y, z, w) from a flight's +x frame onto its release direction."""
+    return release_rotation(state.release_direction)
+
+
+def published_pose(position, attitude, release=None):
+    """(position, attitude) of an integrated sample turned onto the release
+    direction `release` (a quaternion; None: +x, unturned)."""
+    if release is None:
+        return position, attitude
+    return rotate(release, position), quaternion_multiply(release, attitude)
+
+
+def flight_pose(position, attitude, release):
+    """Inverse of `published_pose`: the pose back in the flight's +x frame."""
+    back = conjugate(release)
+    return rotate(back, position), quaternion_multiply(back, attitude)
+
+
+def sample_to_odometry(sample, meteoroid_id: int, time_offset: float = 0.0,
+                       release=None) -> Odometry:
     """Pose in `comet`, twist in the body frame `meteoroid_<id>` (REP-105 style).
 
-    twist.linear is the velocity expressed in the body frame, twist.angular
-    the body angular velocity w; stamp = time_offset + sample.t.
+    The pose is the sample's turned by the release rotation `release`
+    (`published_pose`); twist.linear is the velocity expressed in the body
+    frame, twist.angular the body angular velocity w (neither turns: body
+    frame); stamp = time_offset + sample.t.
     """
     msg = Odometry()
     msg.header.stamp = stamp_from_seconds(time_offset + sample.t)
     msg.header.frame_id = COMET_FRAME
     msg.child_frame_id = meteoroid_frame(meteoroid_id)
-    msg.pose.pose = _pose(sample.position, sample.attitude)
+    msg.pose.pose = _pose(*published_pose(sample.position, sample.attitude, release))
     msg.twist.twist.linear = _vector3(_rotate_inverse(sample.attitude, sample.velocity))
     msg.twist.twist.angular = _vector3(sample.angular_velocity)
     return msg
@@ -288,6 +328,37 @@ def odometry_velocity_comet(msg: Odometry) -> np.ndarray:
     q = msg.pose.pose.orientation
     v = msg.twist.twist.linear
     return rotate((q.x, q.y, q.z, q.w), (v.x, v.y, v.z))
+
+
+def odometry_transform(msg: Odometry) -> Transform:
+    """The comet -> meteoroid_<id> transform of an Odometry: its pose, its stamp."""
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    return Transform(stamp_to_ns(msg.header.stamp), msg.header.frame_id, msg.child_frame_id,
+                     (p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
+
+
+def static_transform(parent_frame: str, stamp_ns: int) -> Transform:
+    """`comet` under `parent_frame`: the nucleus centre, unrotated (/tf_static)."""
+    return Transform(int(stamp_ns), parent_frame, COMET_FRAME, (0.0, 0.0, 0.0),
+                     (0.0, 0.0, 0.0, 1.0))
+
+
+def tf_message(transforms):
+    """A live tf2_msgs/TFMessage of `Transform`s (ImportError without tf2_msgs)."""
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+    out = []
+    for t in transforms:
+        ts = TransformStamped()
+        ts.header.stamp = stamp_from_ns(t.stamp_ns)
+        ts.header.frame_id = t.parent
+        ts.child_frame_id = t.child
+        ts.transform.translation = _vector3(t.translation)
+        r = t.rotation
+        ts.transform.rotation = Quaternion(x=float(r[0]), y=float(r[1]), z=float(r[2]),
+                                           w=float(r[3]))
+        out.append(ts)
+    return TFMessage(transforms=out)
 
 
 def sample_to_wrench(sample, meteoroid_id: int, time_offset: float = 0.0) -> WrenchStamped:
@@ -310,40 +381,6 @@ def body_to_inertia(body, meteoroid_id: int, stamp_seconds: float) -> InertiaSta
                       frame_id=meteoroid_frame(meteoroid_id)),
         inertia=Inertia(m=float(body.mass), com=Vector3(x=0.0, y=0.0, z=0.0),
                         ixx=i1, ixy=0.0, ixz=0.0, iyy=i2, iyz=0.0, izz=i3))
-
-
-def decimate_mesh(vertices, faces, max_triangles: int):
-    """Vertex clustering down to at most `max_triangles` facets.
-
-    Vertices are snapped to a grid, merged per cell (mean position) and
-    facets that collapse are dropped; the grid is coarsened until the count
-    fits. Orientation (outward winding) is kept. Good enough to see a body
-    tumble; not for physics.
-    """
-    vertices = np.asarray(vertices, dtype=float)
-    faces = np.asarray(faces, dtype=np.int64)
-    if max_triangles <= 0 or len(faces) <= max_triangles:
-        return vertices, faces
-    extent = float(np.max(np.ptp(vertices, axis=0))) or 1.0
-    cells = max(2, int(math.sqrt(max_triangles / 2.0)) + 2)
-    best = None
-    while cells >= 2:
-        size = extent / cells
-        keys = np.floor((vertices - vertices.min(axis=0)) / size).astype(np.int64)
-        _, cluster, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
-        cluster = cluster.reshape(-1)
-        merged = np.zeros((counts.size, 3))
-        np.add.at(merged, cluster, vertices)
-        merged /= counts[:, None]
-        new_faces = cluster[faces]
-        keep = ((new_faces[:, 0] != new_faces[:, 1]) & (new_faces[:, 1] != new_faces[:, 2])
-                & (new_faces[:, 0] != new_faces[:, 2]))
-        new_faces = np.unique(new_faces[keep], axis=0)
-        best = (merged, new_faces)
-        if 4 <= len(new_faces) <= max_triangles:
-            return best
-        cells -= 1
-    return best
 
 
 def body_to_marker(body, meteoroid_id: int, stamp_seconds: float, position, attitude, *,
@@ -372,6 +409,17 @@ def body_to_marker(body, meteoroid_id: int, stamp_seconds: float, position, atti
     msg.frame_locked = False
     tri = vertices[faces.reshape(-1)]
     msg.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in tri]
+    return msg
+
+
+def marker_delete(meteoroid_id: int, stamp_seconds: float) -> Marker:
+    """DELETE of meteoroid <id>'s Marker: it has left the domain (its flight ended)."""
+    msg = Marker()
+    msg.header.stamp = stamp_from_seconds(stamp_seconds)
+    msg.header.frame_id = COMET_FRAME
+    msg.ns = MARKER_NAMESPACE
+    msg.id = int(meteoroid_id)
+    msg.action = Marker.DELETE
     return msg
 
 

@@ -106,6 +106,8 @@ SIMULATOR = _table(
     Parameter("workers", INTEGER, 1, "integrator processes (1: in this process)",
               range=(1, 256)),
     Parameter("publish_clock", BOOL, True, "publish /clock (sim time)"),
+    Parameter("parent_frame", STRING, "world",
+              "frame the comet frame hangs under on /tf_static (live, where tf2_msgs exists)"),
     Parameter("wait_for_subscribers", INTEGER, 1,
               "wait for this many final-state subscribers before starting (0: do not wait)",
               range=(0, 1000)),
@@ -144,6 +146,8 @@ STATISTICS = _table(
               range=(0, 1000000)),
     Parameter("bootstrap_seed", INTEGER, 0,
               "seed of the bootstrap generator (same input, same errors)", range=(0, 2**31 - 1)),
+    Parameter("parent_frame", STRING, "world",
+              "frame the comet frame hangs under on the bag's /tf_static"),
     Parameter("topics", STRING_ARRAY, topics.SIMULATOR_TOPICS,
               "topics to record (standard types, see docs/ros-interface.md)"),
 )
@@ -285,8 +289,21 @@ def integrator_settings(values: dict) -> dict:
     return out
 
 
+_FRAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_/]*$")
+
+
+def check_parent_frame(node: str, values: dict) -> None:
+    """parent_frame: a TF frame name (no leading '/', as tf2 wants), not `comet`."""
+    frame = values["parent_frame"]
+    if not _FRAME_RE.match(frame) or frame == "comet":
+        raise ValueError(f"parameter {node}.parent_frame: {frame!r} is refused (allowed: a "
+                         f"TF frame name such as 'world' or 'map', without a leading '/', "
+                         f"other than 'comet')")
+
+
 def check_simulator(values: dict) -> None:
     """The simulator's rules beyond kinds and ranges; ValueError naming the parameter."""
+    check_parent_frame("simulator", values)
     def fail(name, why):
         raise ValueError(f"parameter simulator.{name}: {values[name]!r} {why}")
 
@@ -330,6 +347,7 @@ def check_simulator(values: dict) -> None:
 
 def check_statistics(values: dict) -> None:
     """The statistics node's rules beyond kinds and ranges."""
+    check_parent_frame("statistics", values)
     unknown = [t for t in values["topics"] if t not in topics.TOPICS]
     if unknown:
         raise ValueError(f"parameter statistics.topics: unknown topic(s) {', '.join(unknown)} "

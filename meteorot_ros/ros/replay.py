@@ -7,6 +7,8 @@ their recorded log times divided by `rate`. The bag's own /clock messages
 (sim time) are replayed like any other topic, so nodes with use_sim_time
 follow the replayed simulation; a bag recorded without /clock gets one
 generated from the header stamps of its messages (`clock_from_stamps`).
+The bag's /tf and /tf_static (tf2_msgs/TFMessage) are replayed where tf2_msgs
+is importable and otherwise left out (`skipped`), unless asked for by name.
 """
 
 from __future__ import annotations
@@ -50,6 +52,9 @@ class BagPlayer(Node):
             raise ValueError(f"topic(s) not in the bag: {', '.join(sorted(unknown))}")
         if not clock:
             wanted.discard(conv.TOPIC_CLOCK)
+        self.skipped = [] if topics else sorted(
+            t for t in wanted if not _importable(self.info.topics[t].msgtype))
+        wanted -= set(self.skipped)
         self.topics = sorted(wanted)
         self.clock_from_stamps = clock and conv.TOPIC_CLOCK not in self.info.topics
         self.pubs = {}
@@ -109,6 +114,15 @@ class BagPlayer(Node):
         for pub in self.pubs.values():
             ok &= pub.wait_for_all_acked(rclpy.duration.Duration(seconds=timeout))
         return ok
+
+
+def _importable(msgtype: str) -> bool:
+    """Whether this Python has the message package of `msgtype` (tf2_msgs may lack)."""
+    try:
+        conv.message_class(msgtype)
+    except (ImportError, AttributeError):
+        return False
+    return True
 
 
 def _header_stamp(record):

@@ -14,9 +14,14 @@ hosts -- gives the same meteoroids as one simulator.
 For each meteoroid, in index order, it publishes (docs/ros-interface.md):
 InertiaStamped at release; Odometry, WrenchStamped and /clock every
 `sample_interval` s of sim time (plus release and end), a Marker every
-`marker_every` samples; the final state when the flight ends. Each flight
-starts at its own sim-time offset, the end of the previous one, so /clock is
-monotonic. After the last meteoroid, a population_complete status with the
+`marker_every` samples and a Marker DELETE when the flight ends (the
+meteoroid has left the domain); the final state when the flight ends. Poses
+are turned onto the meteoroid's release direction (`conversions`). Where
+tf2_msgs is importable (a ROS installation) it also publishes /tf
+(comet -> meteoroid_<id>, with every Odometry) and, latched, /tf_static
+(`parent_frame` -> comet); the recorder writes both into the bag itself. The
+first flight starts at sim time `sim_time.SIM_EPOCH_NS`, each later one at
+the end of the previous one, so /clock is monotonic. After the last meteoroid, a population_complete status with the
 number of messages published per topic, then it waits until every reliable
 subscriber has acknowledged everything.
 """
@@ -39,6 +44,7 @@ from meteorot_ros.ros import conversions as conv
 from meteorot_ros.ros import parameters
 from meteorot_ros.ros import qos as qos_mod
 from meteorot_ros.ros import runtime
+from meteorot_ros.ros.sim_time import SIM_EPOCH_NS, SIM_EPOCH_S
 
 NODE_NAME = "simulator"
 
@@ -174,12 +180,31 @@ class SimulatorNode(Node):
             self.pubs[topic] = self.create_publisher(conv.TOPIC_TYPES[topic], topic,
                                                      qos_mod.publisher_qos(topic, depth))
         self.published = {topic: 0 for topic in topics}
+        self.tf_pubs = self._tf_publishers(values) if values["sample_interval"] > 0.0 else {}
         self.backpressure_waits = 0
         self.limiter = RateLimiter(values["max_publish_rate"])
         self.done = threading.Event()
         self.error = None
         self.progress = (0, int(values["count"]))
-        self.sim_time = 0.0
+        self.sim_time = SIM_EPOCH_S
+
+    def _tf_publishers(self, values) -> dict:
+        """/tf and /tf_static publishers (QoS of tf2_ros) where tf2_msgs exists.
+
+        Not counted in population_complete: the recorder does not subscribe
+        to them, it derives the bag's /tf from the Odometry it records."""
+        try:
+            from tf2_msgs.msg import TFMessage
+        except ImportError:
+            return {}
+        from meteorot_ros.bags.transforms import TF_QOS, TF_STATIC_QOS
+        pubs = {conv.TOPIC_TF: self.create_publisher(
+                    TFMessage, conv.TOPIC_TF, qos_mod.profile_from_dict(TF_QOS)),
+                conv.TOPIC_TF_STATIC: self.create_publisher(
+                    TFMessage, conv.TOPIC_TF_STATIC, qos_mod.profile_from_dict(TF_STATIC_QOS))}
+        pubs[conv.TOPIC_TF_STATIC].publish(conv.tf_message(
+            [conv.static_transform(values["parent_frame"], SIM_EPOCH_NS)]))
+        return pubs
 
     def _on_set_parameters(self, params):
         for p in params:
@@ -226,6 +251,8 @@ class SimulatorNode(Node):
         marker_every = int(self.params["marker_every"])
         traj = conv.TOPIC_ODOMETRY in self.pubs
         clock = conv.TOPIC_CLOCK in self.pubs
+        release = conv.release_quaternion(result.state)
+        marked = False
         for k, sample in enumerate(result.samples if traj else ()):
             if stop is not None and stop.is_set():
                 break
@@ -234,13 +261,22 @@ class SimulatorNode(Node):
             t = offset + sample.t
             if clock:
                 self._publish(conv.TOPIC_CLOCK, conv.clock_msg(t))
-            self._publish(conv.TOPIC_ODOMETRY, conv.sample_to_odometry(sample, mid, offset))
+            odometry = conv.sample_to_odometry(sample, mid, offset, release)
+            self._publish(conv.TOPIC_ODOMETRY, odometry)
+            if self.tf_pubs:
+                self.tf_pubs[conv.TOPIC_TF].publish(
+                    conv.tf_message([conv.odometry_transform(odometry)]))
             self._publish(conv.TOPIC_WRENCH, conv.sample_to_wrench(sample, mid, offset))
             if with_marker:
+                pose = conv.published_pose(sample.position, sample.attitude, release)
                 self._publish(conv.TOPIC_MARKER, conv.body_to_marker(
-                    body, mid, t, sample.position, sample.attitude, mesh=result.mesh))
+                    body, mid, t, *pose, mesh=result.mesh))
+                marked = True
         flight = result.state.flight_time
         end = offset + (flight if math.isfinite(flight) and flight > 0.0 else 0.0)
+        if marked:                      # it has left the domain: take its marker away
+            self.limiter.take(1, stop)
+            self._publish(conv.TOPIC_MARKER, conv.marker_delete(mid, end))
         if clock and not traj:
             self._publish(conv.TOPIC_CLOCK, conv.clock_msg(end))
         self._publish(conv.TOPIC_FINAL_STATE, conv.final_state_to_msg(result.state, end), stop)
@@ -290,7 +326,7 @@ class SimulatorNode(Node):
                 f"simulating meteoroids {first}..{first + count - 1} "
                 f"({self.params['gas_model']}, {self.params['interaction']}, "
                 f"D = {self.params['size']} m, seed {self.params['seed']})")
-            offset = 0.0
+            offset = SIM_EPOCH_S                # the first release (never stamp 0)
             done = 0
             for result in self.results(range(first, first + count)):
                 if stop.is_set():

@@ -6,7 +6,11 @@ writes each message unchanged into a rosbag2-layout MCAP bag
 `conversions`, keeps them per configuration and publishes the population
 statistics (`meteorot_ros.population.summaries`) on /meteorot/summary as results
 arrive, plus a final one when the population is complete. Its own summaries
-are written into the bag too.
+are written into the bag too, and so is TF: every Odometry it records becomes
+a /tf message (comet -> meteoroid_<id>, the Odometry's pose and stamp), and
+the bag starts with one latched /tf_static (`parent_frame` -> comet), as
+tf2_msgs/TFMessage CDR written by `bags.transforms` (tf2_msgs itself is not
+needed).
 
 Completion: each simulator ends its final-state stream with a
 `population_complete` status that carries how many messages it published on
@@ -111,6 +115,30 @@ class StatisticsNode(Node):
         except BagWriteError as exc:
             self._recording_failed(exc)
 
+    def _record_tf(self, odometry_cdr: bytes, log_ns: int, publish_ns: int):
+        """The bag's /tf from a recorded Odometry (and /tf_static before the first)."""
+        if self._writer is None or self.closed:
+            return
+        from meteorot_ros.bags.errors import BagWriteError
+        from meteorot_ros.bags.qos import qos_profiles_yaml
+        from meteorot_ros.bags.transforms import (TF_MESSAGE, TF_QOS, TF_STATIC_QOS,
+                                                  encode_tf_message)
+        from meteorot_ros.ros.sim_time import SIM_EPOCH_NS
+        odometry = deserialize_message(odometry_cdr, conv.Odometry)
+        try:
+            if conv.TOPIC_TF not in self._bag_topics:
+                self._writer.add_topic(conv.TOPIC_TF_STATIC, TF_MESSAGE,
+                                       qos_profiles_yaml([TF_STATIC_QOS]))
+                static = conv.static_transform(self.params["parent_frame"], SIM_EPOCH_NS)
+                self._writer.write(conv.TOPIC_TF_STATIC, encode_tf_message([static]),
+                                   log_ns, publish_ns)
+                self._writer.add_topic(conv.TOPIC_TF, TF_MESSAGE, qos_profiles_yaml([TF_QOS]))
+                self._bag_topics.update((conv.TOPIC_TF, conv.TOPIC_TF_STATIC))
+            self._writer.write(conv.TOPIC_TF, encode_tf_message(
+                [conv.odometry_transform(odometry)]), log_ns, publish_ns)
+        except BagWriteError as exc:
+            self._recording_failed(exc)
+
     def _recording_failed(self, exc):
         """A write failed (a full disk): the writer has closed its file; stop
         recording, say so in one line; the node then stops (status 1)."""
@@ -129,6 +157,8 @@ class StatisticsNode(Node):
                 if self.closed:
                     return
                 self._record(topic, bytes(data), log_ns or now, publish_ns or now)
+                if topic == conv.TOPIC_ODOMETRY:
+                    self._record_tf(data, log_ns or now, publish_ns or now)
                 self.counts[topic] = self.counts.get(topic, 0) + 1
                 if topic == conv.TOPIC_FINAL_STATE:
                     self._on_final_state(deserialize_message(data, conv.DiagnosticArray))

@@ -22,3 +22,9 @@ SIMULATOR_TOPICS = (TOPIC_FINAL_STATE, TOPIC_INERTIA, TOPIC_ODOMETRY, TOPIC_WREN
 
 # KEEP_LAST depth of the trajectory streams (the simulator's `trajectory_depth`)
 TRAJECTORY_DEPTH = 1000
+
+# TF: absolute, as tf2 has them (every TF listener reads /tf and /tf_static);
+# the statistics node writes both into the bag itself, from the Odometry poses
+# (bags.transforms), and the simulator publishes them live where tf2_msgs exists
+TOPIC_TF = "/tf"
+TOPIC_TF_STATIC = "/tf_static"

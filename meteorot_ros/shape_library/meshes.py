@@ -3,13 +3,15 @@
 `geodesic_sphere` (the closed sphere the radial-function sets are sampled
 on), `convex_mesh` (outward hull of a point set), `bisect_to` (longest-edge
 refinement that keeps every vertex on its face plane), `vertex_normals` and
-`ply_bytes` (the binary PLY the library is stored in). The recipes that
+`ply_bytes` (the binary PLY the library is stored in), and `decimate_mesh`
+(the coarse copy of a body that its visualisation Marker carries). The recipes that
 draw random shapes with them are `generator`'s.
 """
 
 from __future__ import annotations
 
 import heapq
+import math
 
 import numpy as np
 import trimesh
@@ -150,3 +152,37 @@ def ply_bytes(vertices, faces, comment: str = "") -> bytes:
     record["n"] = 3
     record["v"] = faces
     return ("\n".join(header) + "\n").encode("ascii") + vertices.tobytes() + record.tobytes()
+
+
+def decimate_mesh(vertices, faces, max_triangles: int):
+    """Vertex clustering down to at most `max_triangles` facets.
+
+    Vertices are snapped to a grid, merged per cell (mean position) and
+    facets that collapse are dropped; the grid is coarsened until the count
+    fits. Orientation (outward winding) is kept. Good enough to see a body
+    tumble; not for physics.
+    """
+    vertices = np.asarray(vertices, dtype=float)
+    faces = np.asarray(faces, dtype=np.int64)
+    if max_triangles <= 0 or len(faces) <= max_triangles:
+        return vertices, faces
+    extent = float(np.max(np.ptp(vertices, axis=0))) or 1.0
+    cells = max(2, int(math.sqrt(max_triangles / 2.0)) + 2)
+    best = None
+    while cells >= 2:
+        size = extent / cells
+        keys = np.floor((vertices - vertices.min(axis=0)) / size).astype(np.int64)
+        _, cluster, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+        cluster = cluster.reshape(-1)
+        merged = np.zeros((counts.size, 3))
+        np.add.at(merged, cluster, vertices)
+        merged /= counts[:, None]
+        new_faces = cluster[faces]
+        keep = ((new_faces[:, 0] != new_faces[:, 1]) & (new_faces[:, 1] != new_faces[:, 2])
+                & (new_faces[:, 0] != new_faces[:, 2]))
+        new_faces = np.unique(new_faces[keep], axis=0)
+        best = (merged, new_faces)
+        if 4 <= len(new_faces) <= max_triangles:
+            return best
+        cells -= 1
+    return best
