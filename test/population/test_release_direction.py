@@ -85,6 +85,26 @@ def test_release_rotation_takes_x_onto_the_direction(sampler):
         release_rotation((-1.0, 0.0, 0.0))
 
 
+def test_turning_a_pose_and_back_is_exact_to_a_few_ulp():
+    """A rotation by a general angle is not exact in floating point, so the
+    round trip published -> flight frame is checked in ulp: of |r| for the
+    position, of 1 for the quaternion (8 at most; measured 7 and 2)."""
+    from meteorot_ros.physics.spin import conjugate, quaternion_multiply
+    rng = np.random.default_rng(0)
+    worst_r = worst_q = 0.0
+    for _ in range(5000):
+        r = release_rotation(sunlit_direction(rng))
+        p = np.array([rng.uniform(3950.0, 1e5), 100 * rng.normal(), 100 * rng.normal()])
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        back = conjugate(r)
+        p2 = rotate(back, rotate(r, p))
+        q2 = quaternion_multiply(back, quaternion_multiply(r, q))
+        worst_r = max(worst_r, float(np.max(np.abs(p2 - p))) / np.spacing(np.linalg.norm(p)))
+        worst_q = max(worst_q, float(np.max(np.abs(q2 - q))) / np.spacing(1.0))
+    assert worst_r <= 8.0 and worst_q <= 8.0, (worst_r, worst_q)
+
+
 def test_final_state_fields_and_old_records():
     names = FinalState.field_names()
     assert names[-3:] == ["release_direction_x", "release_direction_y", "release_direction_z"]

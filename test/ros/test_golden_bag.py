@@ -85,4 +85,6 @@ def test_replay_recorded_again_is_identical(tmp_path, ros_env, capsys):
     assert json.loads(result.stdout.strip().splitlines()[-1])["replay_status"] == 0
     status, text, err = bag_diff(capsys, GOLDEN_BAG, tmp_path / "replayed", "--payloads")
     assert status == 0, err + text
-    assert "topics: agree: 6 of 6 with equal counts and byte-identical payloads" in text
+    # /tf and /tf_static are not replayed without tf2_msgs: the second recorder
+    # writes them again from the replayed Odometry, byte for byte the same
+    assert "topics: agree: 8 of 8 with equal counts and byte-identical payloads" in text

@@ -82,7 +82,10 @@ def test_clock_is_monotonic_sim_time(pipeline_run):
                     key=lambda m: conv.stamp_to_ns(m.header.stamp))
     ends = [conv.stamp_to_seconds(m.header.stamp) for m in finals]
     flights = [conv.final_state_from_msg(m).flight_time for m in finals]
-    assert ends[0] == pytest.approx(flights[0], abs=1e-6)
+    # the first flight starts at the sim-time epoch, never at 0 ("unset")
+    from meteorot_ros.ros.sim_time import SIM_EPOCH_S
+    assert clock[0] == conv.stamp_to_ns(odom[0].header.stamp) > 0
+    assert ends[0] == pytest.approx(SIM_EPOCH_S + flights[0], abs=1e-6)
     for k in range(1, len(ends)):
         assert ends[k] - ends[k - 1] == pytest.approx(flights[k], abs=1e-6)
 

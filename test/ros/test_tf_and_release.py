@@ -145,7 +145,9 @@ def test_release_directions_turn_the_published_flight(pipeline_run, reflown):
     """Rotating the published pose back reproduces the integrated flight: the
     position and attitude to rounding (a rotation by a general angle cannot
     be exact in floating point: only signed axis permutations map every
-    double vector onto doubles), at most 2 ulp of |r| (|q| = 1); the twist
+    double vector onto doubles; each way of `spin.rotate` rounds a few
+    times), within 8 ulp of |r| and of |q| = 1 (measured: 2 ulp on this run,
+    at most 7 ulp of |r| and 2 of |q| over 20,000 random turns); the twist
     and the wrench, body-frame quantities that a release direction does not
     turn, bit for bit; the final state as flown, bit for bit (wall time
     aside), with its release direction."""
@@ -183,7 +185,7 @@ def test_release_directions_turn_the_published_flight(pipeline_run, reflown):
         np.testing.assert_allclose(np.array([p0.x, p0.y, p0.z]) / np.linalg.norm(
             [p0.x, p0.y, p0.z]), d, atol=1e-12)
     print(f"rotating back: at most {worst:.2f} ulp off the integrated flight")
-    assert worst <= 2.0, worst
+    assert worst <= 8.0, worst
     # a coma: every meteoroid leaves in its own direction
     assert min(np.degrees(np.arccos(np.clip(a @ b, -1, 1)))
                for k, a in enumerate(directions) for b in directions[k + 1:]) > 1.0
