@@ -136,7 +136,7 @@ def render_bag_view(bag, path, *, max_meteoroids: int = 12, title: str | None = 
     ax2.set_axis_off()
     ax2.set_title(f"meteoroid_{mid}: marker attitude (comet frame) at successive "
                   f"samples", fontsize=10)
-    fig.suptitle(title or "meteorot bag: visualization_msgs/Marker at its pose in `comet`",
+    fig.suptitle(title or "meteorot bag: /tf paths and visualization_msgs/Marker in `comet`",
                  fontsize=12)
     fig.tight_layout()
     path = Path(path)
