@@ -47,9 +47,13 @@ def test_params_file_records_the_resolved_integrator(tmp_path, rock_mesh, monkey
 
 def _decode_all(bag, allow_incomplete=False):
     from rclpy.serialization import deserialize_message
+    from meteorot_ros.bags.transforms import TF_MESSAGE, decode_tf_message
     n = 0
     for record in read_bag(bag, allow_incomplete=allow_incomplete):
-        msg = deserialize_message(record.data, conv.message_class(record.msgtype))
+        if record.msgtype == TF_MESSAGE:         # tf2_msgs is not on PyPI: our decoder
+            msg = decode_tf_message(record.data)
+        else:
+            msg = deserialize_message(record.data, conv.message_class(record.msgtype))
         assert msg is not None
         n += 1
     return n
