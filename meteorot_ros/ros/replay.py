@@ -7,6 +7,8 @@ their recorded log times divided by `rate`. The bag's own /clock messages
 (sim time) are replayed like any other topic, so nodes with use_sim_time
 follow the replayed simulation; a bag recorded without /clock gets one
 generated from the header stamps of its messages (`clock_from_stamps`).
+The bag's /tf and /tf_static (tf2_msgs/TFMessage) are replayed where tf2_msgs
+is importable and otherwise left out (`skipped`), unless asked for by name.
 """
 
 from __future__ import annotations
@@ -51,6 +53,9 @@ class BagPlayer(Node):
         clocks = {t for t in self.info.topics if conv.interface_name(t) == conv.TOPIC_CLOCK}
         if not clock:
             wanted -= clocks
+        self.skipped = [] if topics else sorted(
+            t for t in wanted if not _importable(self.info.topics[t].msgtype))
+        wanted -= set(self.skipped)
         self.topics = sorted(wanted)
         self.clock_from_stamps = clock and not clocks
         self.pubs = {}
@@ -110,6 +115,15 @@ class BagPlayer(Node):
         for pub in self.pubs.values():
             ok &= pub.wait_for_all_acked(rclpy.duration.Duration(seconds=timeout))
         return ok
+
+
+def _importable(msgtype: str) -> bool:
+    """Whether this Python has the message package of `msgtype` (tf2_msgs may lack)."""
+    try:
+        conv.message_class(msgtype)
+    except (ImportError, AttributeError):
+        return False
+    return True
 
 
 def _header_stamp(record):

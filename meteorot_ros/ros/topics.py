@@ -81,3 +81,10 @@ def namespace_of(resolved: str) -> str:
     if name is None:
         return "/"
     return resolved[:-len(name.lstrip("/"))].rstrip("/") or "/"
+
+
+# TF: absolute, as tf2 has them (every TF listener reads /tf and /tf_static);
+# the statistics node writes both into the bag itself, from the Odometry poses
+# (bags.transforms), and the simulator publishes them live where tf2_msgs exists
+TOPIC_TF = "/tf"
+TOPIC_TF_STATIC = "/tf_static"
