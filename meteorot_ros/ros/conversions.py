@@ -35,7 +35,6 @@ for the bag, `tf_message` builds the live message where tf2_msgs exists.
 from __future__ import annotations
 
 import dataclasses
-import math
 import typing
 
 import numpy as np

@@ -166,7 +166,7 @@ class StatisticsNode(Node):
                 if self.closed:
                     return
                 self._record(topic, bytes(data), log_ns or now, publish_ns or now)
-                if topic == conv.TOPIC_ODOMETRY:
+                if conv.interface_name(topic) == conv.TOPIC_ODOMETRY:
                     self._record_tf(data, log_ns or now, publish_ns or now)
                 self.counts[topic] = self.counts.get(topic, 0) + 1
                 if conv.interface_name(topic) == conv.TOPIC_FINAL_STATE:

@@ -126,7 +126,11 @@ def test_two_runs_in_two_namespaces_do_not_see_each_other(pipeline_run, tmp_path
         assert info.complete
         expected_topics = {topics.resolve(t, ns) for t in topics.NAMESPACED_SIMULATOR_TOPICS}
         expected_topics |= {f"/{ns}/clock", f"/{ns}/meteorot/summary"}
+        # the recorder's own TF, absolute as tf2 has it, from this run's odometry only
+        expected_topics |= {topics.TOPIC_TF, topics.TOPIC_TF_STATIC}
         assert set(info.topics) == expected_topics, (ns, sorted(info.topics))
+        assert info.topics[topics.TOPIC_TF].message_count == \
+            info.topics[topics.resolve(topics.TOPIC_ODOMETRY, ns)].message_count
         states, markers = _states(out)
         sources = ([f"/{ns}/simulator"] if not extra else
                    [f"/{ns}/shard_0/simulator", f"/{ns}/shard_1/simulator"])
