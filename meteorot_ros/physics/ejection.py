@@ -17,7 +17,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from . import dynamics
+from . import dynamics, splitting
 from .body import Body
 from .comet import Comet
 from .drag import DEFAULT_TABLE_RESOLUTION, DirectionTable, INTERACTION_COLUMNS, check_interaction
@@ -34,6 +34,9 @@ class Release:
     true_anomaly: float = math.nan      # [deg]; NaN when not taken from an orbit
 
 
+METHODS = ("dop853", "splitting")
+
+
 @dataclass(frozen=True)
 class IntegratorSettings:
     rtol: float = 1e-6                  # relative tolerance of the DOP853 step control
@@ -43,13 +46,24 @@ class IntegratorSettings:
     initial_step: float = 1e-3          # [s]
     table_resolution: int = DEFAULT_TABLE_RESOLUTION
     principal_tolerance: float = PRINCIPAL_TOLERANCE
+    # opt-in (issue 12): "splitting" flies DOP853 up to splitting_radius (in Rc),
+    # then the splitting integrator of `splitting` with steps_per_rotation steps
+    # per rotation; the two splitting fields are unused with "dop853"
+    method: str = "dop853"
+    splitting_radius: float = 2.0
+    steps_per_rotation: float = 24.0
 
     def __post_init__(self):
+        if self.method not in METHODS:
+            raise ValueError(f"integrator setting method must be one of {', '.join(METHODS)}, "
+                             f"got {self.method!r}")
         checks = (("rtol", self.rtol, 1e-15, 1e-2), ("outer_radius", self.outer_radius, 1.0, 1e3),
                   ("max_steps", self.max_steps, 1, 1e12), ("max_time", self.max_time, 0.0, 1e12),
                   ("initial_step", self.initial_step, 0.0, 1e6),
                   ("table_resolution", self.table_resolution, 2, 1024),
-                  ("principal_tolerance", self.principal_tolerance, 0.0, 0.5))
+                  ("principal_tolerance", self.principal_tolerance, 0.0, 0.5),
+                  ("splitting_radius", self.splitting_radius, 0.0, 1e3),
+                  ("steps_per_rotation", self.steps_per_rotation, 1.0, 1e6))
         for name, value, low, high in checks:
             if not (isinstance(value, (int, float)) and not isinstance(value, bool)
                     and math.isfinite(value) and low < value <= high):
@@ -173,40 +187,72 @@ def eject(body: Body, comet: Comet, gas_model: GasModel, interaction: str, relea
     if radial_force <= body.mass * comet.mu / comet.radius ** 2:
         outcome = Outcome.NO_LIFTOFF
     else:
-        h, lifted = settings.initial_step, False
-        interval = sample_interval if on_sample is not None and sample_interval else math.inf
-        derivative = np.empty(dynamics.STATE_SIZE)
-        next_sample, outcome = interval, None
-        while outcome is None:
-            # samples are taken at the first step at or after each sample time
-            # (soft stop), so sampling never changes the trajectory; the time
-            # limit is a hard stop
-            soft = next_sample < settings.max_time
-            t_stop = next_sample if soft else settings.max_time
-            status, t, h, steps, lifted = dynamics.integrate_segment(
-                y, derivative, steps == 0, t, h, t_stop, soft, steps, settings.max_steps,
-                outer, lifted, atol, rtol,
-                dynamics.RK_A, dynamics.RK_B, dynamics.RK_C, dynamics.RK_E3, dynamics.RK_E5,
-                *params.args())
-            while next_sample <= t:
-                next_sample += interval
-            if status == dynamics.REACHED_OUTER:
-                outcome = Outcome.EJECTED
-            elif status == dynamics.FELL_BACK:
-                outcome = Outcome.FELL_BACK
-            elif status == dynamics.STEP_LIMIT:
-                outcome = Outcome.STEP_LIMIT
-            elif status == dynamics.FAILED:
-                outcome = Outcome.FAILED
-            elif t >= settings.max_time:
-                outcome = Outcome.TIME_LIMIT
-            elif on_sample is not None:
-                on_sample(_sample(t, y, params))
-        if on_sample is not None:
-            on_sample(_sample(t, y, params))
+        t, steps, outcome = _fly(y, params, settings, outer, atol, rtol, sample_interval,
+                                 on_sample)
     wall_time = time.perf_counter() - started
     return final_state(body, comet, gas_model, interaction, release, shadowing, settings, y, t,
                        steps, outcome, meteoroid_id, seed, wall_time)
+
+
+def _outcome(status: int, t: float, settings: IntegratorSettings) -> Optional[Outcome]:
+    """The flight's outcome after a segment returned `status` at t (None: go on)."""
+    if status == dynamics.REACHED_OUTER:
+        return Outcome.EJECTED
+    if status == dynamics.FELL_BACK:
+        return Outcome.FELL_BACK
+    if status == dynamics.STEP_LIMIT:
+        return Outcome.STEP_LIMIT
+    if status == dynamics.FAILED:
+        return Outcome.FAILED
+    if t >= settings.max_time:
+        return Outcome.TIME_LIMIT
+    return None
+
+
+def _fly(y, params, settings, outer, atol, rtol, sample_interval, on_sample):
+    """Integrate a lifted-off flight in segments; returns (t, steps, outcome).
+
+    With method "splitting", DOP853 flies up to splitting_radius Rc (its
+    outer-radius stop locates the switch point), the splitting integrator
+    from there on.
+    """
+    t, steps = 0.0, 0
+    h, lifted = settings.initial_step, False
+    interval = sample_interval if on_sample is not None and sample_interval else math.inf
+    derivative = np.empty(dynamics.STATE_SIZE)
+    cache = np.empty(splitting.CACHE_SIZE)
+    switch = math.inf
+    if settings.method == "splitting":
+        switch = max(settings.splitting_radius * params.nucleus_radius, params.nucleus_radius)
+    split, split_fresh = switch <= params.nucleus_radius, True
+    next_sample, outcome = interval, None
+    while outcome is None:
+        # samples are taken at the first step at or after each sample time
+        # (soft stop), so sampling never changes the trajectory; the time
+        # limit is a hard stop
+        soft = next_sample < settings.max_time
+        t_stop = next_sample if soft else settings.max_time
+        if split:
+            status, t, steps, lifted = splitting.split_segment(
+                y, cache, split_fresh, t, t_stop, soft, steps, settings.max_steps, outer,
+                lifted, float(settings.steps_per_rotation), *params.args())
+            split_fresh = False
+        else:
+            status, t, h, steps, lifted = dynamics.integrate_segment(
+                y, derivative, steps == 0, t, h, t_stop, soft, steps, settings.max_steps,
+                min(outer, switch), lifted, atol, rtol,
+                dynamics.RK_A, dynamics.RK_B, dynamics.RK_C, dynamics.RK_E3, dynamics.RK_E5,
+                *params.args())
+            if status == dynamics.REACHED_OUTER and switch < outer:
+                split, status, lifted = True, dynamics.SEGMENT_END, True
+        while next_sample <= t:
+            next_sample += interval
+        outcome = _outcome(status, t, settings)
+        if outcome is None and on_sample is not None and t >= t_stop:
+            on_sample(_sample(t, y, params))
+    if on_sample is not None:
+        on_sample(_sample(t, y, params))
+    return t, steps, outcome
 
 
 def final_state(body: Body, comet: Comet, gas_model: GasModel, interaction: str,

@@ -1,0 +1,284 @@
+"""Opt-in splitting integrator for the weak-torque far field (issue 12, first step).
+
+The same 17-float state as `dynamics` (r, v, q, w, E, L). One step of length
+h is a Strang composition
+
+    K(h/2)  D(h)  K(h/2)
+
+- kick K(dt): the gas force and torque and gravity act for dt at fixed r and
+  attitude: v += dt (R(q) F / m - G Mc r / |r|^3), L_body += dt M, and the
+  carried first integrals follow exactly: L_comet += dt R(q) M,
+  E += w . dL + dL . I^-1 dL / 2.
+- drift D(h): r += h v, and the torque-free rigid body moves for h by the
+  symplectic splitting of Dullweber, Leimkuhler & McLachlan (J. Chem. Phys.
+  107, 5840, 1997): exact rotations about the body axes,
+  R1(h/2) R2(h/2) R3(h) R2(h/2) R1(h/2), each the exact flow of
+  L_a^2 / (2 I_a); every one keeps |L| and the comet-frame L exactly. After
+  it w is projected onto the carried E and |L| and q turned onto L
+  (`dynamics.project_first_integrals`), so that between kicks E and L are
+  those of the torque-free motion to rounding error; what the splitting
+  still gets wrong is the phase along the polhode and about L, by
+  O((h w)^2) per unit time.
+
+The direction table is read once per step: the kick at the end of a step
+and the kick at the start of the next one share the table coefficients, the
+gas state and gravity at the same r and q (`cache`); only the pressure
+rho (v_gas - v.e)^2 is recomputed with the kicked velocity.
+
+Step size: h = 2 pi / (N w_eff) with N = `steps_per_rotation` and
+w_eff = |w| + sqrt(|I^-1 M|) (the spin, or the rate at which the torque spins
+the body up from rest), and at most `TRANSLATION_FRACTION` z / |v|. The
+method is second order in h (a test measures it). Second order with a fixed
+number of steps per rotation is what makes it cheap: one table evaluation
+and five planar rotations per step, against 12 evaluations and the stage
+sums of a DOP853 step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .drag import table_lookup
+from .dynamics import (FAILED, FELL_BACK, REACHED_OUTER, SEGMENT_END, STEP_LIMIT, gas_state,
+                       project_first_integrals)
+
+TRANSLATION_FRACTION = 1e-3     # h <= this * z / |v|
+# w and q are projected onto the carried E and L after every PROJECT_EVERY-th
+# step (counted over the flight, so segments do not change it), after the
+# last step of a hard-stopped segment and on the outer boundary: the rotations
+# keep |L| and the comet-frame L exactly, and E drifts by O((h w)^2) only
+# between projections, so projecting every step would buy nothing but cost
+PROJECT_EVERY = 8
+CACHE_SIZE = 13                 # c0..c5 (force, torque per unit pressure), e, rho, v_gas, gravity/z
+
+
+@njit(cache=True, inline="always")
+def _rotate(q0, q1, q2, q3, bx, by, bz):
+    """R(q) b (body -> comet) for the quaternion (q0, q1, q2, q3), scalar first."""
+    tx = 2.0 * (q2 * bz - q3 * by)
+    ty = 2.0 * (q3 * bx - q1 * bz)
+    tz = 2.0 * (q1 * by - q2 * bx)
+    return (bx + q0 * tx + (q2 * tz - q3 * ty), by + q0 * ty + (q3 * tx - q1 * tz),
+            bz + q0 * tz + (q1 * ty - q2 * tx))
+
+
+@njit(cache=True)
+def fill_cache(y, cache, table, column, size, mu, nucleus_radius, production_flux, u_max,
+               speed, log_density):
+    """Everything a kick needs at y's position and attitude: one table lookup."""
+    rx, ry, rz = y[0], y[1], y[2]
+    z = math.sqrt(rx * rx + ry * ry + rz * rz)
+    ex, ey, ez = rx / z, ry / z, rz / z
+    rho, vg = gas_state(z, nucleus_radius, production_flux, u_max, speed, log_density)
+    # d = R(q)^T e: the flow direction in the body frame
+    dx, dy, dz = _rotate(y[6], -y[7], -y[8], -y[9], ex, ey, ez)
+    c = table_lookup(table, dx, dy, dz, column)
+    s2 = size * size
+    s3 = s2 * size
+    for k in range(3):
+        cache[k] = c[k] * s2
+        cache[k + 3] = c[k + 3] * s3
+    cache[6], cache[7], cache[8] = ex, ey, ez
+    cache[9], cache[10] = rho, vg
+    cache[11] = mu / (z * z * z)
+    cache[12] = z
+
+
+@njit(cache=True)
+def kick(y, cache, dt, mass, inertia):
+    """Force, gravity and torque act for dt at fixed r and q (pressure from the current v)."""
+    u = cache[10] - (y[3] * cache[6] + y[4] * cache[7] + y[5] * cache[8])
+    p = cache[9] * u * u if u > 0.0 else 0.0
+    q0, q1, q2, q3 = y[6], y[7], y[8], y[9]
+    fx, fy, fz = _rotate(q0, q1, q2, q3, p * cache[0], p * cache[1], p * cache[2])
+    a = dt / mass
+    g = dt * cache[11]
+    y[3] += a * fx - g * y[0]
+    y[4] += a * fy - g * y[1]
+    y[5] += a * fz - g * y[2]
+    d1, d2, d3 = dt * p * cache[3], dt * p * cache[4], dt * p * cache[5]    # dL, body frame
+    i1, i2, i3 = inertia[0], inertia[1], inertia[2]
+    y[13] += (y[10] * d1 + y[11] * d2 + y[12] * d3
+              + 0.5 * (d1 * d1 / i1 + d2 * d2 / i2 + d3 * d3 / i3))
+    y[10] += d1 / i1
+    y[11] += d2 / i2
+    y[12] += d3 / i3
+    lx, ly, lz = _rotate(q0, q1, q2, q3, d1, d2, d3)
+    y[14] += lx
+    y[15] += ly
+    y[16] += lz
+
+
+@njit(cache=True, inline="always")
+def _axis_turn(l, q, axis, theta):
+    """Exact flow of L_a^2 / (2 I_a) over the time that turns the body by
+    phi = 2 atan(theta / 2) = theta (1 - theta^2 / 12 + ...) about body axis a.
+
+    Body-frame L turns by -phi about the axis (the Cayley transform of theta:
+    cos phi = (1 - t^2) / (1 + t^2), sin phi = 2 t / (1 + t^2), t = theta / 2),
+    q becomes q (x) (cos, sin e_a)(phi / 2), with cos(phi / 2) = 1 / sqrt(1 + t^2):
+    a rotation exact to rounding for one square root and no trigonometric
+    function. The time distortion phi / theta - 1 is even in theta and of
+    order h^2, so the composition stays symmetric and second order.
+    """
+    t = 0.5 * theta
+    t2 = t * t
+    inverse = 1.0 / (1.0 + t2)
+    cf = (1.0 - t2) * inverse
+    sf = 2.0 * t * inverse
+    c = math.sqrt(inverse)
+    s = t * c
+    i = (axis + 1) % 3
+    j = (axis + 2) % 3
+    li, lj = l[i], l[j]
+    l[i] = cf * li + sf * lj
+    l[j] = -sf * li + cf * lj
+    q0 = q[0]
+    qa = q[1 + axis]
+    qi = q[1 + i]
+    qj = q[1 + j]
+    q[0] = c * q0 - s * qa
+    q[1 + axis] = c * qa + s * q0
+    q[1 + i] = c * qi + s * qj
+    q[1 + j] = c * qj - s * qi
+
+
+@njit(cache=True)
+def free_rotor(y, h, inertia, l, q):
+    """Torque-free rotation of y's attitude and w for time h (DLM: 1 2 3 2 1); l, q scratch."""
+    for k in range(3):
+        l[k] = inertia[k] * y[10 + k]
+    for k in range(4):
+        q[k] = y[6 + k]
+    half = 0.5 * h
+    _axis_turn(l, q, 0, half * l[0] / inertia[0])
+    _axis_turn(l, q, 1, half * l[1] / inertia[1])
+    _axis_turn(l, q, 2, h * l[2] / inertia[2])
+    _axis_turn(l, q, 1, half * l[1] / inertia[1])
+    _axis_turn(l, q, 0, half * l[0] / inertia[0])
+    for k in range(3):
+        y[10 + k] = l[k] / inertia[k]
+    for k in range(4):
+        y[6 + k] = q[k]
+
+
+@njit(cache=True)
+def step_size(y, cache, steps_per_rotation, inertia):
+    """h = 2 pi / (N w_eff), w_eff = |w| + sqrt(|I^-1 M|), and at most a fraction of z / |v|."""
+    u = cache[10] - (y[3] * cache[6] + y[4] * cache[7] + y[5] * cache[8])
+    p = cache[9] * u * u if u > 0.0 else 0.0
+    a1 = p * cache[3] / inertia[0]
+    a2 = p * cache[4] / inertia[1]
+    a3 = p * cache[5] / inertia[2]
+    rate = (math.sqrt(y[10] * y[10] + y[11] * y[11] + y[12] * y[12])
+            + math.sqrt(math.sqrt(a1 * a1 + a2 * a2 + a3 * a3)))
+    speed = math.sqrt(y[3] * y[3] + y[4] * y[4] + y[5] * y[5])
+    h = math.inf if rate == 0.0 else 2.0 * math.pi / (steps_per_rotation * rate)
+    if speed > 0.0:
+        h = min(h, TRANSLATION_FRACTION * cache[12] / speed)
+    return h
+
+
+@njit(cache=True)
+def split_step(y, cache, h, project, mass, inertia, l, q, table, column, size, mu,
+               nucleus_radius, production_flux, u_max, speed, log_density):
+    """One Strang step K(h/2) D(h) K(h/2); `cache` holds the table values at y on entry
+    and at the new y on exit; with `project`, w and q are projected onto the
+    carried E and L after the drift."""
+    kick(y, cache, 0.5 * h, mass, inertia)
+    y[0] += h * y[3]
+    y[1] += h * y[4]
+    y[2] += h * y[5]
+    free_rotor(y, h, inertia, l, q)
+    if project:
+        project_first_integrals(y, inertia)
+    fill_cache(y, cache, table, column, size, mu, nucleus_radius, production_flux, u_max,
+               speed, log_density)
+    kick(y, cache, 0.5 * h, mass, inertia)
+
+
+@njit(cache=True)
+def _locate_crossing(y, cache, h_step, z_new, outer_radius, y_try, cache_try, mass,
+                     inertia, l, q, table, column, size, mu, nucleus_radius,
+                     production_flux, u_max, speed, log_density):
+    """Step length from y at which z reaches outer_radius (secant, 1e-11 relative);
+    y_try holds the state there."""
+    n = y.shape[0]
+    z_lo, h_lo = cache[12], 0.0
+    h_hi, z_hi = h_step, z_new
+    h_cross = h_step
+    for _ in range(30):
+        h_cross = h_lo + (outer_radius - z_lo) * (h_hi - h_lo) / (z_hi - z_lo)
+        for j in range(n):
+            y_try[j] = y[j]
+        for j in range(CACHE_SIZE):
+            cache_try[j] = cache[j]
+        split_step(y_try, cache_try, h_cross, True, mass, inertia, l, q, table, column, size,
+                   mu, nucleus_radius, production_flux, u_max, speed, log_density)
+        z_try = cache_try[12]
+        if abs(z_try - outer_radius) <= 1e-11 * outer_radius:
+            break
+        if z_try < outer_radius:
+            h_lo, z_lo = h_cross, z_try
+        else:
+            h_hi, z_hi = h_cross, z_try
+    return h_cross
+
+
+@njit(cache=True)
+def split_segment(y, cache, fresh, t, t_stop, soft_stop, steps, max_steps, outer_radius,
+                  lifted_off, steps_per_rotation, table, column, size, mass, inertia, mu,
+                  nucleus_radius, production_flux, u_max, speed, log_density):
+    """Advance y (in place) from t towards t_stop with splitting steps.
+
+    The same contract as `dynamics.integrate_segment` (soft stop: end after the
+    first step at or beyond t_stop; otherwise land on t_stop; stop at the outer
+    radius, located to 1e-11, on falling back, at max_steps, on failure);
+    `cache` carries the table values at y between calls (filled here when
+    `fresh`). Returns (status, t, steps, lifted_off).
+    """
+    n = y.shape[0]
+    l = np.empty(3)
+    q = np.empty(4)
+    y_old = np.empty(n)
+    cache_old = np.empty(CACHE_SIZE)
+    if fresh:
+        fill_cache(y, cache, table, column, size, mu, nucleus_radius, production_flux, u_max,
+                   speed, log_density)
+    while True:
+        if t >= t_stop:
+            return SEGMENT_END, t, steps, lifted_off
+        if steps >= max_steps:
+            return STEP_LIMIT, t, steps, lifted_off
+        h = step_size(y, cache, steps_per_rotation, inertia)
+        last = False
+        if not soft_stop and t + h * (1.0 + 1e-9) >= t_stop:
+            h = t_stop - t
+            last = True
+        if not (h > 0.0 and math.isfinite(h)):
+            return FAILED, t, steps, lifted_off
+        for j in range(n):
+            y_old[j] = y[j]
+        for j in range(CACHE_SIZE):
+            cache_old[j] = cache[j]
+        split_step(y, cache, h, last or steps % PROJECT_EVERY == 0, mass, inertia, l, q,
+                   table, column, size, mu, nucleus_radius, production_flux, u_max, speed,
+                   log_density)
+        z_new = cache[12]
+        if not math.isfinite(z_new) or not math.isfinite(y[10] + y[11] + y[12]):
+            return FAILED, t, steps, lifted_off
+        if z_new >= outer_radius:
+            h_cross = _locate_crossing(y_old, cache_old, h, z_new, outer_radius, y, cache,
+                                       mass, inertia, l, q, table, column, size, mu,
+                                       nucleus_radius, production_flux, u_max, speed,
+                                       log_density)
+            return REACHED_OUTER, t + h_cross, steps + 1, lifted_off
+        steps += 1
+        t = t_stop if last else t + h
+        if z_new > nucleus_radius:
+            lifted_off = True
+        elif lifted_off and z_new < nucleus_radius:
+            return FELL_BACK, t, steps, lifted_off
