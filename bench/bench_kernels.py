@@ -37,6 +37,7 @@ sys.path.insert(0, str(REPO))
 
 FIELDS = ("outcome", "spin_frequency", "ejection_velocity", "tumbling_angle", "l_flow_angle",
           "steps")
+WARM_UP = {"max_steps": 200, "splitting_radius": 1.0}      # both kernels run in 200 steps
 GOALS = {0.001: 0.28, 0.01: 0.04, 0.1: 0.01}      # issue 12: mean core-s per ejection
 
 
@@ -57,32 +58,40 @@ def _yardstick(ctx):
 
 def _work(job):
     """Fly the (configuration, index) pairs of `job` with every method; rows + yardstick."""
-    from meteorot_ros.physics.ejection import IntegratorSettings, Release, eject
-    from meteorot_ros.population.meteoroid import WorkerContext, draw_meteoroid
-    import numpy as np
+    from meteorot_ros.physics.ejection import IntegratorSettings
+    from meteorot_ros.population.meteoroid import WorkerContext
     raw, pairs, methods = job
     config = _config(*raw)
     ctx = WorkerContext(config)
     settings = {name: IntegratorSettings.from_overrides(o) for name, o in methods.items()}
+    for c, i in pairs[:1]:      # warm-up: kernels loaded (or compiled), not timed
+        _fly(config, ctx, c, i, {n: IntegratorSettings.from_overrides({**o, **WARM_UP})
+                                 for n, o in methods.items()})
     yard = [_yardstick(ctx)]
-    rows = []
-    for c, i in pairs:
-        conf = ctx.configurations[c]
-        draw = draw_meteoroid(config.seed, c, i, len(ctx.shapes), ctx.samplers[conf.gas])
-        body = ctx.body(draw.shape_index, conf.size)
-        table = ctx.table(body)
-        row = {"configuration": c, "index": i, "size": conf.size,
-               "interaction": conf.interaction, "shape": body.name}
-        for name, s in settings.items():
-            start = time.process_time()
-            state = eject(body, config.comet, ctx.gas[conf.gas], conf.interaction,
-                          Release(draw.r_au, draw.true_anomaly), np.array(draw.attitude),
-                          settings=s, table=table)
-            row[name] = {"core_s": time.process_time() - start,
-                         **{f: getattr(state, f) for f in FIELDS}}
-        rows.append(row)
+    rows = [_fly(config, ctx, c, i, settings) for c, i in pairs]
     yard.append(_yardstick(ctx))
     return rows, yard
+
+
+def _fly(config, ctx, c, i, settings):
+    """Meteoroid (c, i) as a campaign draws it, flown with every settings; its row."""
+    from meteorot_ros.physics.ejection import Release, eject
+    from meteorot_ros.population.meteoroid import draw_meteoroid
+    import numpy as np
+    conf = ctx.configurations[c]
+    draw = draw_meteoroid(config.seed, c, i, len(ctx.shapes), ctx.samplers[conf.gas])
+    body = ctx.body(draw.shape_index, conf.size)
+    table = ctx.table(body)
+    row = {"configuration": c, "index": i, "size": conf.size,
+           "interaction": conf.interaction, "shape": body.name}
+    for name, s in settings.items():
+        start = time.process_time()
+        state = eject(body, config.comet, ctx.gas[conf.gas], conf.interaction,
+                      Release(draw.r_au, draw.true_anomaly), np.array(draw.attitude),
+                      settings=s, table=table)
+        row[name] = {"core_s": time.process_time() - start,
+                     **{f: getattr(state, f) for f in FIELDS}}
+    return row
 
 
 def _paired(rows, name):
@@ -176,8 +185,8 @@ def main(argv=None) -> int:
              for i in range(counts[conf.size])]
     pairs.sort(key=lambda p: -1.0 / config.configurations()[p[0]].size)    # 1 mm first
     jobs = [(raw, pairs[w::args.workers], methods) for w in range(args.workers)]
-    # compile and build the tables once before the workers start
-    _work((raw, [], {}))
+    # compile (numba's disk cache) and build the tables once before the workers start
+    _work((raw, pairs[:1], methods))
     t0 = time.perf_counter()
     with get_context("spawn").Pool(args.workers) as pool:
         results = pool.map(_work, jobs)

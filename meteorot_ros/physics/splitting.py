@@ -42,8 +42,7 @@ import numpy as np
 from numba import njit
 
 from .drag import table_lookup
-from .dynamics import (FAILED, FELL_BACK, REACHED_OUTER, SEGMENT_END, STEP_LIMIT, gas_state,
-                       project_first_integrals)
+from .dynamics import FAILED, FELL_BACK, REACHED_OUTER, SEGMENT_END, STEP_LIMIT, gas_state
 
 TRANSLATION_FRACTION = 1e-3     # h <= this * z / |v|
 # w and q are projected onto the carried E and L after every PROJECT_EVERY-th
@@ -51,7 +50,7 @@ TRANSLATION_FRACTION = 1e-3     # h <= this * z / |v|
 # last step of a hard-stopped segment and on the outer boundary: the rotations
 # keep |L| and the comet-frame L exactly, and E drifts by O((h w)^2) only
 # between projections, so projecting every step would buy nothing but cost
-PROJECT_EVERY = 8
+PROJECT_EVERY = 1
 CACHE_SIZE = 13                 # c0..c5 (force, torque per unit pressure), e, rho, v_gas, gravity/z
 
 
@@ -148,17 +147,39 @@ def _axis_turn(l, q, axis, theta):
 
 @njit(cache=True)
 def free_rotor(y, h, inertia, l, q):
-    """Torque-free rotation of y's attitude and w for time h (DLM: 1 2 3 2 1); l, q scratch."""
+    """Torque-free rotation of y's attitude and w for time h; l, q scratch.
+
+    H = |L|^2 / (2 I2) + (1/I1 - 1/I2) L1^2 / 2 + (1/I3 - 1/I2) L3^2 / 2. The first
+    term is a Casimir: its flow (the body turns about L by h |L| / I2, L_body
+    fixed) commutes with the rest and is taken exactly, with true sine and
+    cosine. The rest is split symmetrically, R1(h/2) R3(h) R1(h/2), into
+    axis turns whose rates are the small differences of the inverse moments
+    (Fasso 2003's comparison of rigid-body splittings; the DLM 1-2-3-2-1
+    splitting of all three terms errs several times more on the same body).
+    Every piece keeps |L| and the comet-frame L exactly.
+    """
     for k in range(3):
         l[k] = inertia[k] * y[10 + k]
     for k in range(4):
         q[k] = y[6 + k]
     half = 0.5 * h
-    _axis_turn(l, q, 0, half * l[0] / inertia[0])
-    _axis_turn(l, q, 1, half * l[1] / inertia[1])
-    _axis_turn(l, q, 2, h * l[2] / inertia[2])
-    _axis_turn(l, q, 1, half * l[1] / inertia[1])
-    _axis_turn(l, q, 0, half * l[0] / inertia[0])
+    r1 = 1.0 / inertia[0] - 1.0 / inertia[1]
+    r3 = 1.0 / inertia[2] - 1.0 / inertia[1]
+    _axis_turn(l, q, 0, half * r1 * l[0])
+    _axis_turn(l, q, 2, h * r3 * l[2])
+    _axis_turn(l, q, 0, half * r1 * l[0])
+    norm = math.sqrt(l[0] * l[0] + l[1] * l[1] + l[2] * l[2])
+    if norm > 0.0:
+        angle = 0.5 * h * norm / inertia[1]
+        c = math.cos(angle)
+        s = math.sin(angle) / norm
+        # q <- q (x) (c, s L_body)
+        p1, p2, p3 = s * l[0], s * l[1], s * l[2]
+        q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
+        q[0] = q0 * c - q1 * p1 - q2 * p2 - q3 * p3
+        q[1] = q0 * p1 + c * q1 + (q2 * p3 - q3 * p2)
+        q[2] = q0 * p2 + c * q2 + (q3 * p1 - q1 * p3)
+        q[3] = q0 * p3 + c * q3 + (q1 * p2 - q2 * p1)
     for k in range(3):
         y[10 + k] = l[k] / inertia[k]
     for k in range(4):
@@ -166,8 +187,59 @@ def free_rotor(y, h, inertia, l, q):
 
 
 @njit(cache=True)
-def step_size(y, cache, steps_per_rotation, inertia):
-    """h = 2 pi / (N w_eff), w_eff = |w| + sqrt(|I^-1 M|), and at most a fraction of z / |v|."""
+def project_energy(y, inertia):
+    """Move w onto the carried energy E = y[13] at fixed |L|, and turn q with it so
+    that the comet-frame L = R(q) I w does not move.
+
+    Body-frame L moves along the tangent of its sphere, against the tangential
+    part g of dE/dL = w (Newton on lambda in L - lambda g, twice, renormalised
+    to |L|); the attitude then turns by the rotation taking the new body-frame
+    L onto the old one. Near principal-axis rotation E is stationary on the
+    sphere (g -> 0) and the state is left alone; so is a correction of more
+    than 10 % of |L| (not an integration error). |L| is set to the carried
+    comet-frame |L| (rounding would otherwise random-walk it).
+    """
+    i1, i2, i3 = inertia[0], inertia[1], inertia[2]
+    a1, a2, a3 = i1 * y[10], i2 * y[11], i3 * y[12]        # L, body frame
+    a_2 = a1 * a1 + a2 * a2 + a3 * a3
+    l2 = y[14] * y[14] + y[15] * y[15] + y[16] * y[16]    # the carried |L|^2
+    if not (l2 > 0.0 and a_2 > 0.0 and y[13] > 0.0):
+        return
+    b1, b2, b3 = a1, a2, a3
+    for _ in range(3):
+        w1, w2, w3 = b1 / i1, b2 / i2, b3 / i3
+        dot = (w1 * b1 + w2 * b2 + w3 * b3) / l2
+        g1, g2, g3 = w1 - dot * b1, w2 - dot * b2, w3 - dot * b3
+        gg = g1 * g1 + g2 * g2 + g3 * g3
+        if not gg > 1e-14 * (w1 * w1 + w2 * w2 + w3 * w3):
+            return
+        lam = (0.5 * dot * l2 - y[13]) / gg
+        b1, b2, b3 = b1 - lam * g1, b2 - lam * g2, b3 - lam * g3
+        scale = math.sqrt(l2 / (b1 * b1 + b2 * b2 + b3 * b3))
+        b1, b2, b3 = b1 * scale, b2 * scale, b3 * scale
+    change = (b1 - a1) ** 2 + (b2 - a2) ** 2 + (b3 - a3) ** 2
+    if not change <= 0.01 * l2:
+        return
+    # p: the rotation taking the new L (b) onto the old one (a); q <- q (x) p
+    p0 = math.sqrt(a_2 * l2) + (b1 * a1 + b2 * a2 + b3 * a3)
+    p1, p2, p3 = b2 * a3 - b3 * a2, b3 * a1 - b1 * a3, b1 * a2 - b2 * a1
+    norm = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2 + p3 * p3)
+    p0, p1, p2, p3 = p0 / norm, p1 / norm, p2 / norm, p3 / norm
+    q0, q1, q2, q3 = y[6], y[7], y[8], y[9]
+    r0 = q0 * p0 - q1 * p1 - q2 * p2 - q3 * p3
+    r1 = q0 * p1 + p0 * q1 + (q2 * p3 - q3 * p2)
+    r2 = q0 * p2 + p0 * q2 + (q3 * p1 - q1 * p3)
+    r3 = q0 * p3 + p0 * q3 + (q1 * p2 - q2 * p1)
+    norm = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3)
+    y[6], y[7], y[8], y[9] = r0 / norm, r1 / norm, r2 / norm, r3 / norm
+    y[10], y[11], y[12] = b1 / i1, b2 / i2, b3 / i3
+
+
+@njit(cache=True)
+def step_size(y, cache, steps_per_rotation, mass, inertia):
+    """h = 2 pi / (N w_eff), w_eff = |w| + sqrt(|I^-1 M|); and h at most
+    TRANSLATION_FRACTION z / |v| and the time in which the gas force alone
+    would move the body by that much from rest."""
     u = cache[10] - (y[3] * cache[6] + y[4] * cache[7] + y[5] * cache[8])
     p = cache[9] * u * u if u > 0.0 else 0.0
     a1 = p * cache[3] / inertia[0]
@@ -175,10 +247,14 @@ def step_size(y, cache, steps_per_rotation, inertia):
     a3 = p * cache[5] / inertia[2]
     rate = (math.sqrt(y[10] * y[10] + y[11] * y[11] + y[12] * y[12])
             + math.sqrt(math.sqrt(a1 * a1 + a2 * a2 + a3 * a3)))
-    speed = math.sqrt(y[3] * y[3] + y[4] * y[4] + y[5] * y[5])
     h = math.inf if rate == 0.0 else 2.0 * math.pi / (steps_per_rotation * rate)
+    reach = TRANSLATION_FRACTION * cache[12]
+    speed = math.sqrt(y[3] * y[3] + y[4] * y[4] + y[5] * y[5])
     if speed > 0.0:
-        h = min(h, TRANSLATION_FRACTION * cache[12] / speed)
+        h = min(h, reach / speed)
+    force = p * math.sqrt(cache[0] * cache[0] + cache[1] * cache[1] + cache[2] * cache[2])
+    if force > 0.0:
+        h = min(h, math.sqrt(2.0 * reach * mass / force))
     return h
 
 
@@ -194,7 +270,7 @@ def split_step(y, cache, h, project, mass, inertia, l, q, table, column, size, m
     y[2] += h * y[5]
     free_rotor(y, h, inertia, l, q)
     if project:
-        project_first_integrals(y, inertia)
+        project_energy(y, inertia)
     fill_cache(y, cache, table, column, size, mu, nucleus_radius, production_flux, u_max,
                speed, log_density)
     kick(y, cache, 0.5 * h, mass, inertia)
@@ -253,7 +329,7 @@ def split_segment(y, cache, fresh, t, t_stop, soft_stop, steps, max_steps, outer
             return SEGMENT_END, t, steps, lifted_off
         if steps >= max_steps:
             return STEP_LIMIT, t, steps, lifted_off
-        h = step_size(y, cache, steps_per_rotation, inertia)
+        h = step_size(y, cache, steps_per_rotation, mass, inertia)
         last = False
         if not soft_stop and t + h * (1.0 + 1e-9) >= t_stop:
             h = t_stop - t
