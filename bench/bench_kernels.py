@@ -1,166 +1,30 @@
 #!/usr/bin/env python3
 """Old against new integrator on campaign draws: cost per ejection and paired accuracy.
 
-Meteoroid i of each configuration (library shapes, M2002-050, the sizes and
-interactions asked for) is drawn as a campaign draws it (`draw_meteoroid`:
-shape, attitude, release), then flown three times in the same process, one
-after the other: the reference (DOP853 at --ref-rtol, default 1e-7), the
-default integrator (DOP853, rtol 1e-6: the old kernel) and each variant
-(`method: splitting` with its settings). Per size it prints
+The work is `meteorot_ros.cli.kernel_bench` (also `meteorot bench --kernels`);
+this script gives every option. Per size it prints the mean core-s per
+ejection of the reference (DOP853 rtol 1e-7), the default (DOP853 rtol 1e-6)
+and each splitting variant, their ratio to the frozen yardstick measured in
+the same workers, and the paired accuracy of each method against the
+reference (mean log10 f ratio +- standard error, v_ej, tumbling angle, KS p).
 
-- mean core-s per ejection (process CPU time) of the default and of each
-  variant, and their ratio to the frozen yardstick (`benchmark.baseline_cost`,
-  1e6 first-release right-hand sides) measured in the same worker at its
-  start and end: the figures the issue's goals are stated in;
-- paired accuracy against the reference: mean log10(f / f_ref) with its
-  standard error, mean and largest |v_ej / v_ej,ref - 1|, mean and mean
-  absolute tumbling-angle difference, and two-sample KS p for f, v_ej,
-  tumbling and L-flow angle (the default integrator is reported the same
-  way, as the yardstick of what a method change within tolerance does).
-
-    .venv/bin/python bench/bench_kernels.py --per-size 0.001:4 0.01:40 0.1:80
-    .venv/bin/python bench/bench_kernels.py --variant splitting_radius=1.3,steps_per_rotation=12
+    .venv/bin/python bench/bench_kernels.py --per-size 0.001:5 0.01:50 0.1:100
+    .venv/bin/python bench/bench_kernels.py --variant splitting_radius=1.3,steps_per_rotation=8
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
-import time
-from multiprocessing import get_context
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-FIELDS = ("outcome", "spin_frequency", "ejection_velocity", "tumbling_angle", "l_flow_angle",
-          "steps")
-WARM_UP = {"max_steps": 200, "splitting_radius": 1.0}      # both kernels run in 200 steps
-GOALS = {0.001: 0.28, 0.01: 0.04, 0.1: 0.01}      # issue 12: mean core-s per ejection
-
-
-def _config(sizes, interactions, seed, shapes):
-    from meteorot_ros.population.config_file import parse_config
-    raw = {"name": "bench_kernels", "seed": seed, "per_config": 1,
-           "gas_models": ["M2002-050"], "interactions": list(interactions),
-           "sizes": list(sizes), "shapes": {"directory": str(shapes)},
-           "statistics": {"bootstrap": 0}}
-    return parse_config(raw, "bench_kernels")
-
-
-def _yardstick(ctx):
-    from meteorot_ros.benchmark import baseline_cost
-    body = ctx.body(0, 0.01)
-    return baseline_cost(body, ctx.table(body))
-
-
-def _work(job):
-    """Fly the (configuration, index) pairs of `job` with every method; rows + yardstick."""
-    from meteorot_ros.physics.ejection import IntegratorSettings
-    from meteorot_ros.population.meteoroid import WorkerContext
-    raw, pairs, methods = job
-    config = _config(*raw)
-    ctx = WorkerContext(config)
-    settings = {name: IntegratorSettings.from_overrides(o) for name, o in methods.items()}
-    for c, i in pairs[:1]:      # warm-up: kernels loaded (or compiled), not timed
-        _fly(config, ctx, c, i, {n: IntegratorSettings.from_overrides({**o, **WARM_UP})
-                                 for n, o in methods.items()})
-    yard = [_yardstick(ctx)]
-    rows = [_fly(config, ctx, c, i, settings) for c, i in pairs]
-    yard.append(_yardstick(ctx))
-    return rows, yard
-
-
-def _fly(config, ctx, c, i, settings):
-    """Meteoroid (c, i) as a campaign draws it, flown with every settings; its row."""
-    from meteorot_ros.physics.ejection import Release, eject
-    from meteorot_ros.population.meteoroid import draw_meteoroid
-    import numpy as np
-    conf = ctx.configurations[c]
-    draw = draw_meteoroid(config.seed, c, i, len(ctx.shapes), ctx.samplers[conf.gas])
-    body = ctx.body(draw.shape_index, conf.size)
-    table = ctx.table(body)
-    row = {"configuration": c, "index": i, "size": conf.size,
-           "interaction": conf.interaction, "shape": body.name}
-    for name, s in settings.items():
-        start = time.process_time()
-        state = eject(body, config.comet, ctx.gas[conf.gas], conf.interaction,
-                      Release(draw.r_au, draw.true_anomaly), np.array(draw.attitude),
-                      settings=s, table=table)
-        row[name] = {"core_s": time.process_time() - start,
-                     **{f: getattr(state, f) for f in FIELDS}}
-    return row
-
-
-def _paired(rows, name):
-    import numpy as np
-    from scipy.stats import ks_2samp
-    ok = [r for r in rows if r["ref"]["outcome"] == "ejected" and r[name]["outcome"] == "ejected"]
-    if len(ok) < 2:
-        return {"n": len(ok)}
-    get = lambda m, f: np.array([r[m][f] for r in ok])
-    lf = np.log10(get(name, "spin_frequency") / get("ref", "spin_frequency"))
-    dv = get(name, "ejection_velocity") / get("ref", "ejection_velocity") - 1.0
-    dt = get(name, "tumbling_angle") - get("ref", "tumbling_angle")
-    ks = {f: float(ks_2samp(get(name, f), get("ref", f)).pvalue)
-          for f in ("spin_frequency", "ejection_velocity", "tumbling_angle", "l_flow_angle")}
-    return {"n": len(ok), "mean_log10_f": float(lf.mean()),
-            "se_log10_f": float(lf.std(ddof=1) / math.sqrt(len(lf))),
-            "median_abs_log10_f": float(np.median(np.abs(lf))),
-            "mean_dv": float(dv.mean()), "max_abs_dv": float(np.abs(dv).max()),
-            "mean_dtumble": float(dt.mean()), "mean_abs_dtumble": float(np.abs(dt).mean()),
-            "ks_p": ks}
-
-
-def summarise(rows, methods, yardstick):
-    out = []
-    for size in sorted({r["size"] for r in rows}):
-        sub = [r for r in rows if r["size"] == size]
-        line = {"size": size, "n": len(sub), "methods": {}}
-        for name in methods:
-            cost = sum(r[name]["core_s"] for r in sub) / len(sub)
-            line["methods"][name] = {"mean_core_s": cost, "over_yardstick": cost / yardstick,
-                                     "mean_steps": sum(r[name]["steps"] for r in sub) / len(sub),
-                                     **({} if name == "ref" else {"paired": _paired(sub, name)})}
-        out.append(line)
-    return out
-
-
-def format_summary(summary, yardstick, methods):
-    lines = [f"yardstick (1e6 first-release rhs): {yardstick:.3f} core-s (same run)"]
-    for line in summary:
-        size = line["size"]
-        lines.append(f"\nD = {size:g} m, {line['n']} meteoroids "
-                     f"(goal {GOALS.get(size, math.nan)} core-s per ejection)")
-        for name in methods:
-            m = line["methods"][name]
-            text = (f"  {name:>10}: {m['mean_core_s']:.4f} core-s/ejection "
-                    f"({m['over_yardstick']:.4f} x yardstick), {m['mean_steps']:.0f} steps")
-            p = m.get("paired")
-            if p and p["n"] >= 2:
-                ks = p["ks_p"]
-                text += (f"\n              vs ref (n={p['n']}): log10 f {p['mean_log10_f']:+.4f}"
-                         f" +- {p['se_log10_f']:.4f} (median |.| {p['median_abs_log10_f']:.4f});"
-                         f" v_ej {100 * p['mean_dv']:+.3f} % (max {100 * p['max_abs_dv']:.3f} %);"
-                         f" tumbling {p['mean_dtumble']:+.2f} deg (mean |.| "
-                         f"{p['mean_abs_dtumble']:.2f}); KS p f {ks['spin_frequency']:.2f}"
-                         f" v {ks['ejection_velocity']:.2f} tumbling {ks['tumbling_angle']:.2f}"
-                         f" L-flow {ks['l_flow_angle']:.2f}")
-            lines.append(text)
-    return "\n".join(lines)
-
-
-def _parse_variant(text):
-    overrides = {"method": "splitting"}
-    for item in filter(None, text.split(",")):
-        key, value = item.split("=")
-        overrides[key] = float(value)
-    return overrides
-
 
 def main(argv=None) -> int:
+    from meteorot_ros.cli import kernel_bench
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--per-size", nargs="+", default=["0.001:2", "0.01:10", "0.1:20"],
                         help="SIZE:COUNT per interaction (default %(default)s)")
@@ -175,31 +39,12 @@ def main(argv=None) -> int:
     parser.add_argument("--json", default=None)
     args = parser.parse_args(argv)
     counts = {float(s): int(n) for s, n in (x.split(":") for x in args.per_size)}
-    sizes = sorted(counts)
-    methods = {"ref": {"rtol": args.ref_rtol}, "dop853": {}}
-    for k, text in enumerate(args.variant or [""]):
-        methods[f"split{k}"] = _parse_variant(text)
-    raw = (sizes, args.interactions, args.seed, args.shapes)
-    config = _config(*raw)
-    pairs = [(c, i) for c, conf in enumerate(config.configurations())
-             for i in range(counts[conf.size])]
-    pairs.sort(key=lambda p: -1.0 / config.configurations()[p[0]].size)    # 1 mm first
-    jobs = [(raw, pairs[w::args.workers], methods) for w in range(args.workers)]
-    # compile (numba's disk cache) and build the tables once before the workers start
-    _work((raw, pairs[:1], methods))
-    t0 = time.perf_counter()
-    with get_context("spawn").Pool(args.workers) as pool:
-        results = pool.map(_work, jobs)
-    rows = [r for rs, _ in results for r in rs]
-    yard = [y for _, ys in results for y in ys]
-    yardstick = sum(yard) / len(yard)
-    summary = summarise(rows, methods, yardstick)
-    print(f"methods: {json.dumps(methods)}; {len(rows)} draws on {args.workers} workers in "
-          f"{time.perf_counter() - t0:.0f} s; yardstick spread {min(yard):.3f}-{max(yard):.3f}")
-    print(format_summary(summary, yardstick, methods))
+    variants = [kernel_bench.parse_variant(v) for v in (args.variant or [""])]
+    result = kernel_bench.run(counts, args.interactions, variants, args.ref_rtol, args.workers,
+                              args.seed, args.shapes)
+    print(kernel_bench.format_result(result))
     if args.json:
-        Path(args.json).write_text(json.dumps({"methods": methods, "yardstick": yard,
-                                               "summary": summary, "rows": rows}, indent=1))
+        Path(args.json).write_text(json.dumps(result, indent=1))
     return 0
 
 

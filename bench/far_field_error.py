@@ -68,8 +68,7 @@ def summary(y, inertia):
 def main(argv=None) -> int:
     from meteorot_ros.physics.ejection import IntegratorSettings, Release, eject, flight_parameters
     from meteorot_ros.population.meteoroid import WorkerContext, draw_meteoroid
-    sys.path.insert(0, str(REPO / "bench"))
-    from bench_kernels import _config
+    from meteorot_ros.cli.kernel_bench import _config
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--size", type=float, default=0.01)
     parser.add_argument("--count", type=int, default=6)

@@ -18,6 +18,13 @@ def register(subparsers) -> None:
     parser.add_argument("--library-shapes", type=int, default=1, metavar="N",
                         help="also time the first N shapes of each library set and measure "
                              "their table error (default %(default)s; 0: skip)")
+    parser.add_argument("--kernels", action="store_true",
+                        help="instead: the default integrator against the opt-in splitting "
+                             "method on campaign draws of the library shapes (cost per "
+                             "ejection per size as ratios to the yardstick, paired accuracy "
+                             "against DOP853 at rtol 1e-7); --count draws per interaction at "
+                             "1 cm, 2x at 10 cm, --count / 5 at 1 mm. More options: "
+                             "bench/bench_kernels.py")
     parser.add_argument("--out", default="bench.json", help="JSON file (default %(default)s)")
     parser.set_defaults(func=run)
 
@@ -26,6 +33,14 @@ def run(args) -> int:
     from ..benchmark import format_benchmark, run_benchmark
     if args.count < 1:
         raise ValueError(f"--count must be >= 1, got {args.count!r}")
+    if args.kernels:
+        from . import kernel_bench
+        result = kernel_bench.run({0.001: max(1, args.count // 5), 0.01: args.count,
+                                   0.1: 2 * args.count})
+        print(kernel_bench.format_result(result))
+        Path(args.out).write_text(json.dumps(result, indent=1))
+        print(f"\nwritten: {args.out}")
+        return 0
     if not 0 <= args.library_shapes <= 12:
         raise ValueError(f"--library-shapes must be in 0..12, got {args.library_shapes!r}")
 

@@ -72,3 +72,37 @@ def test_cli_writes_the_json_it_prints(tmp_path, monkeypatch, capsys):
 def test_cli_refuses_bad_options(args, message, capsys):
     assert cli.main(["bench", *args]) == 2
     assert message in capsys.readouterr().err
+
+
+def _kernel_rows():
+    """Synthetic rows of `kernel_bench`: the reference, the default and one variant."""
+    rows = []
+    for k in range(6):
+        row = {"size": 0.01, "interaction": "diffuse"}
+        for name, factor, cost in (("ref", 1.0, 0.4), ("dop853", 1.0 + 0.01 * (k - 2.5), 0.2),
+                                   ("split0", 1.1, 0.05)):
+            row[name] = {"core_s": cost, "outcome": "ejected", "steps": 1000,
+                         "spin_frequency": (1.0 + k) * factor,
+                         "ejection_velocity": 10.0 + k, "tumbling_angle": 10.0 + k,
+                         "l_flow_angle": 90.0 + k}
+        rows.append(row)
+    return rows
+
+
+def test_kernel_bench_figures_are_quotients_and_paired_means():
+    import math
+    from meteorot_ros.cli import kernel_bench
+    methods = {"ref": {}, "dop853": {}, "split0": {"method": "splitting"}}
+    (line,) = kernel_bench.summarise(_kernel_rows(), methods, yardstick=0.2)
+    split = line["methods"]["split0"]
+    assert split["mean_core_s"] == pytest.approx(0.05)
+    assert split["over_yardstick"] == pytest.approx(0.25)
+    paired = split["paired"]
+    assert paired["n"] == 6 and paired["mean_log10_f"] == pytest.approx(math.log10(1.1))
+    assert paired["se_log10_f"] == pytest.approx(0.0, abs=1e-12)
+    assert paired["mean_dv"] == 0.0 and paired["mean_dtumble"] == 0.0
+    assert line["methods"]["dop853"]["paired"]["mean_log10_f"] == pytest.approx(0.0, abs=1e-4)
+    text = kernel_bench.format_summary([line], 0.2, methods)
+    assert "split0: 0.0500 core-s/ejection (0.2500 x yardstick)" in text
+    assert kernel_bench.parse_variant("splitting_radius=1.3,steps_per_rotation=8") == {
+        "splitting_radius": 1.3, "steps_per_rotation": 8.0}
