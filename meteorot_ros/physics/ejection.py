@@ -50,8 +50,8 @@ class IntegratorSettings:
     # then the splitting integrator of `splitting` with steps_per_rotation steps
     # per rotation; the two splitting fields are unused with "dop853"
     method: str = "dop853"
-    splitting_radius: float = 2.0
-    steps_per_rotation: float = 24.0
+    splitting_radius: float = 1.3
+    steps_per_rotation: float = 5.0
 
     def __post_init__(self):
         if self.method not in METHODS:
