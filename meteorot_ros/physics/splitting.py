@@ -9,16 +9,18 @@ h is a Strang composition
   attitude: v += dt (R(q) F / m - G Mc r / |r|^3), L_body += dt M, and the
   carried first integrals follow exactly: L_comet += dt R(q) M,
   E += w . dL + dL . I^-1 dL / 2.
-- drift D(h): r += h v, and the torque-free rigid body moves for h by the
-  symplectic splitting of Dullweber, Leimkuhler & McLachlan (J. Chem. Phys.
-  107, 5840, 1997): exact rotations about the body axes,
-  R1(h/2) R2(h/2) R3(h) R2(h/2) R1(h/2), each the exact flow of
-  L_a^2 / (2 I_a); every one keeps |L| and the comet-frame L exactly. After
-  it w is projected onto the carried E and |L| and q turned onto L
-  (`dynamics.project_first_integrals`), so that between kicks E and L are
-  those of the torque-free motion to rounding error; what the splitting
-  still gets wrong is the phase along the polhode and about L, by
-  O((h w)^2) per unit time.
+- drift D(h): r += h v, and the torque-free rigid body moves for h by a
+  splitting into exact flows (`free_rotor`): the Casimir part |L|^2 / (2 I2)
+  (the body turns about L, taken exactly) and the two small-rate axis terms
+  (1/I_a - 1/I2) L_a^2 / 2, a = 1, 3, composed symmetrically. Every piece
+  keeps |L| and the comet-frame L exactly. On the test rotor (unprojected,
+  64 steps per rotation, 11 rotations) this errs 24x
+  less than the splitting of Dullweber, Leimkuhler & McLachlan (J. Chem.
+  Phys. 107, 5840, 1997) into the three axis terms, at fewer rotations per
+  step. Then w is moved back onto the carried E at fixed |L|, q turning
+  with it (`project_energy`), so that between kicks E, |L| and L are those
+  of the torque-free motion to rounding error; what the splitting still
+  gets wrong is the phase along the polhode and about L, O(h^2).
 
 The direction table is read once per step: the kick at the end of a step
 and the kick at the start of the next one share the table coefficients, the
@@ -27,11 +29,13 @@ rho (v_gas - v.e)^2 is recomputed with the kicked velocity.
 
 Step size: h = 2 pi / (N w_eff) with N = `steps_per_rotation` and
 w_eff = |w| + sqrt(|I^-1 M|) (the spin, or the rate at which the torque spins
-the body up from rest), and at most `TRANSLATION_FRACTION` z / |v|. The
-method is second order in h (a test measures it). Second order with a fixed
-number of steps per rotation is what makes it cheap: one table evaluation
-and five planar rotations per step, against 12 evaluations and the stage
-sums of a DOP853 step.
+the body up from rest), at most `TRANSLATION_FRACTION` z / |v|, and at most
+the time in which the gas force would move the body that far from rest.
+The method is second order in h (tests measure it on the exact
+Euler-Poinsot solution and on constant torque). One table evaluation, three
+small axis turns and one turn about L per step, against 12 evaluations and
+the stage sums of a DOP853 step: 0.5-0.6 us against 3.0-3.6 us per step on
+the library shapes (README, Performance).
 """
 
 from __future__ import annotations
@@ -45,11 +49,12 @@ from .drag import table_lookup
 from .dynamics import FAILED, FELL_BACK, REACHED_OUTER, SEGMENT_END, STEP_LIMIT, gas_state
 
 TRANSLATION_FRACTION = 1e-3     # h <= this * z / |v|
-# w and q are projected onto the carried E and L after every PROJECT_EVERY-th
-# step (counted over the flight, so segments do not change it), after the
-# last step of a hard-stopped segment and on the outer boundary: the rotations
-# keep |L| and the comet-frame L exactly, and E drifts by O((h w)^2) only
-# between projections, so projecting every step would buy nothing but cost
+# w is projected onto the carried E after every PROJECT_EVERY-th step (counted
+# over the flight, so segments do not change it) and after the last step of
+# a hard-stopped segment and on the outer boundary. With a step size that
+# follows |w| along the polhode the splitting is not symplectic and E drifts
+# (0.46 of E over 1e3 rotations at 16 steps each, unprojected); the local E
+# error is ~1e-3 per step there, so every step it is
 PROJECT_EVERY = 1
 CACHE_SIZE = 13                 # c0..c5 (force, torque per unit pressure), e, rho, v_gas, gravity/z
 
@@ -154,7 +159,7 @@ def free_rotor(y, h, inertia, l, q):
     fixed) commutes with the rest and is taken exactly, with true sine and
     cosine. The rest is split symmetrically, R1(h/2) R3(h) R1(h/2), into
     axis turns whose rates are the small differences of the inverse moments
-    (Fasso 2003's comparison of rigid-body splittings; the DLM 1-2-3-2-1
+    (after Fasso 2003, comparison of rigid-body splittings; the DLM 1-2-3-2-1
     splitting of all three terms errs several times more on the same body).
     Every piece keeps |L| and the comet-frame L exactly.
     """
