@@ -13,7 +13,7 @@ from pathlib import Path
 from meteorot_ros.physics.body import MESH_SUFFIXES, Body, body_from_mesh, load_body
 from meteorot_ros.physics.comet import ENCKE, Comet
 from meteorot_ros.physics.drag import INTERACTIONS
-from meteorot_ros.physics.ejection import IntegratorSettings
+from meteorot_ros.physics.ejection import METHODS, IntegratorSettings
 from meteorot_ros.physics.gas import GAS_MODEL_NAMES, GasModel, gas_model
 from meteorot_ros.shape_library.reference_bodies import perturbed_icosphere_mesh
 
@@ -44,6 +44,9 @@ def add_physics_options(parser: argparse.ArgumentParser, *, size_default=0.01) -
                         help="switch self-shadowing off (every facet facing the flow gets gas)")
     parser.add_argument("--rtol", type=float, default=IntegratorSettings.rtol,
                         help="relative tolerance of the integrator (default %(default)s)")
+    parser.add_argument("--method", default=IntegratorSettings.method, choices=METHODS,
+                        help="integrator: dop853, or the opt-in splitting kernel beyond "
+                             "1.3 Rc (default %(default)s)")
     parser.add_argument("--comet-radius", type=float, default=ENCKE.radius,
                         help="nucleus radius Rc [m] (default: 2P/Encke, %(default)s)")
     parser.add_argument("--comet-mass", type=float, default=ENCKE.mass,
@@ -72,7 +75,8 @@ def body_from(args) -> Body:
 
 
 def settings_from(args) -> IntegratorSettings:
-    return IntegratorSettings.from_overrides({"rtol": args.rtol})
+    return IntegratorSettings.from_overrides({"rtol": args.rtol,
+                                              "method": getattr(args, "method", "dop853")})
 
 
 def library_shape(name: str, directory) -> Path:
