@@ -86,6 +86,7 @@ def test_the_package_stamps_its_cache_on_import(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                          text=True, timeout=120, cwd=str(PACKAGE.parent.parent))
     assert out.returncode == 0, out.stderr
-    stamps = list(tmp_path.glob(f"*/{kernel_cache.STAMP_PREFIX}drag-dynamics.sha256"))
+    stems = "-".join(sorted(path.stem for path in kernel_cache.KERNEL_SOURCES))
+    stamps = list(tmp_path.glob(f"*/{kernel_cache.STAMP_PREFIX}{stems}.sha256"))
     assert len(stamps) == 1
     assert stamps[0].read_text().strip() == kernel_cache.sources_digest(kernel_cache.KERNEL_SOURCES)
