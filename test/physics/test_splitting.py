@@ -199,3 +199,15 @@ def test_default_method_is_dop853_and_settings_are_checked():
         IntegratorSettings(method="rk4")
     with pytest.raises(ValueError, match="steps_per_rotation"):
         IntegratorSettings(method="splitting", steps_per_rotation=0.5)
+
+
+def test_step_and_time_limits_are_reported_by_the_splitting_kernel():
+    from test_ejection import sphere
+    body, gas = sphere(0.01), gas_model("M2002-050")
+    split = dict(method="splitting", splitting_radius=1.0)
+    by_steps = eject(body, ENCKE, gas, "diffuse", Release(1.0), (0, 0, 0, 1), shadowing=False,
+                     settings=IntegratorSettings(max_steps=50, **split))
+    assert by_steps.outcome == "step_limit" and by_steps.steps == 50
+    by_time = eject(body, ENCKE, gas, "diffuse", Release(1.0), (0, 0, 0, 1), shadowing=False,
+                    settings=IntegratorSettings(max_time=100.0, **split))
+    assert by_time.outcome == "time_limit" and by_time.flight_time == 100.0
