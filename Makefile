@@ -3,7 +3,7 @@
 #   make run    creates the venv on first use, then runs the main job
 #   make test   creates the venv on first use, then runs the test suite
 #
-# The venv is an ament prefix (ros-jazzy-* wheels): AMENT_PREFIX_PATH points
+# The venv is an ament prefix (the ros-jazzy-* wheels, extra "ros"): AMENT_PREFIX_PATH points
 # at it so that ament_index finds the installed package and its share/.
 
 PYTHON ?= python3
@@ -19,7 +19,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 $(STAMP): setup.py package.xml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet ".[test]"
+	$(PY) -m pip install --quiet ".[ros,test]"
 	touch $(STAMP)
 
 venv: $(STAMP)

@@ -27,9 +27,14 @@
   <exec_depend>python3-pandas</exec_depend>
   <exec_depend>python3-trimesh-pip</exec_depend>
   <exec_depend>python3-numba</exec_depend>
-  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <!-- No rosdep key (ros/rosdistro, see test/data/rosdep_keys.json): mcap,
+       embreex, pyarrow, dask[distributed]. Install them with pip into the ROS
+       environment (README, "Install on a ROS 2 system"). -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-rosbags-pip</test_depend>
+  <test_depend>mcap-ros2-support</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

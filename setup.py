@@ -13,6 +13,7 @@ Dependencies are declared here once; each one is there for a reason:
   pandas, pyarrow   the campaign's columnar (Parquet) results file
   dask[distributed] scale-out of campaigns onto an existing engine (--scheduler)
   tqdm              the campaign's progress bar (rate and ETA)
+ROS (extra "ros", installed by the Makefile; not wanted on a ROS install):
   ros-jazzy-*       real ROS 2 Jazzy rclpy, Fast DDS and common_interfaces
 Test-only (extra "test"): pytest, rosbags and mcap-ros2-support (independent
 bag readers), colcon-core/colcon-ros (the colcon build check).
@@ -23,6 +24,11 @@ from glob import glob
 from setuptools import find_packages, setup
 
 package_name = "meteorot_ros"
+ROS_WHEELS = [
+    "ros-jazzy-rclpy",
+    "ros-jazzy-common-interfaces",
+    "ros-jazzy-rmw-fastrtps-cpp",
+]
 
 
 def tree(folder):
@@ -63,11 +69,13 @@ setup(
         "pyarrow>=14",
         "dask[distributed]>=2024.1",
         "tqdm>=4.60",
-        "ros-jazzy-rclpy",
-        "ros-jazzy-common-interfaces",
-        "ros-jazzy-rmw-fastrtps-cpp",
     ],
     extras_require={
+        # ROS 2 Jazzy from PyPI, for a machine without a ROS install (the
+        # Makefile's venv). On an apt/colcon ROS install leave this extra out:
+        # rclpy, Fast DDS and the messages come from /opt/ros/jazzy, and these
+        # wheels would add a second rclpy and Fast DDS beside them.
+        "ros": ROS_WHEELS,
         "test": [
             "pytest>=7",
             "rosbags>=0.10",
