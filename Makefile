@@ -14,7 +14,7 @@ STAMP  := $(VENV)/.installed
 export AMENT_PREFIX_PATH := $(abspath $(VENV))
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
-.PHONY: venv run test test-all bench shapes golden-bag clean
+.PHONY: venv run test test-all bench shapes tables golden-bag clean
 
 $(STAMP): setup.py package.xml
 	$(PYTHON) -m venv $(VENV)
@@ -35,6 +35,11 @@ test-all: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m meteorot_ros.cli bench --out bench.json
+
+# the direction tables shipped in tables/ (README: "Direction tables on disk");
+# rerun after changing the table-building code (test_shipped_tables.py says so)
+tables: $(STAMP)
+	$(PY) -m meteorot_ros.cli tables build --workers 2
 
 # the reference bag of test/ros/test_golden_bag.py: one `meteorot run` of the
 # test population (4 meteoroids, seed 7); rerun only after a deliberate

@@ -53,6 +53,7 @@ setup(
         (f"share/{package_name}", ["package.xml"]),
         *tree("config"),
         *tree("shapes"),
+        *tree("tables"),            # shipped direction tables (`meteorot tables build`)
         *tree("launch"),
     ],
     python_requires=">=3.10",

@@ -1,4 +1,4 @@
-"""Where the package's data folders (config/, shapes/) are.
+"""Where the package's data folders (config/, shapes/, tables/) are.
 
 In a source checkout they sit beside the `meteorot_ros` package; in an
 installed package (pip or colcon) they are under the ament share directory.
@@ -32,3 +32,16 @@ def config_directory() -> Path:
 
 def shapes_directory() -> Path:
     return share_directory() / "shapes"
+
+
+def tables_directory() -> Path:
+    """The shipped direction tables (`meteorot tables build`; physics/drag.py)."""
+    return share_directory() / "tables"
+
+
+def table_search_folders() -> tuple[Path, ...]:
+    """Read-only folders searched for direction tables before the cache."""
+    try:
+        return (tables_directory(),)
+    except FileNotFoundError:
+        return ()

@@ -22,6 +22,7 @@ SUBCOMMAND_MODULES = (
     "campaign",
     "report",
     "shapes",
+    "tables",
     "run",
     "stats",
     "replay",

@@ -31,6 +31,7 @@ from pathlib import Path
 import yaml
 
 from meteorot_ros.cli import CommandError
+from meteorot_ros.cli.progress import Progress, prepare_tables
 
 NODES = ("simulator", "statistics")
 
@@ -235,6 +236,7 @@ def run_command(args) -> int:
               f"discovery LOCALHOST{', private netns' if args.netns else ''}; "
               f"{'composed' if args.composed else f'{args.shards + 1} processes'}",
               flush=True)
+        prepare_tables(params["simulator"], quiet=args.quiet)
         started = time.monotonic()
         if args.composed:
             status = _run_composed(param_file, params, args, env)
@@ -256,42 +258,7 @@ def _child_base_env() -> dict:
     return env
 
 
-class _Progress:
-    """One progress line from the simulators' logs (or the composed nodes)."""
-
-    PATTERN = re.compile(r"meteoroid (\d+): (\w+),.*\[(\d+)/(\d+)\]")
-
-    def __init__(self, total: int, quiet: bool):
-        self.total = total
-        self.quiet = quiet
-        self.done = 0
-        self.outcomes = {}
-        self.started = time.monotonic()
-        self._lock = threading.Lock()
-
-    def record(self, outcome: str):
-        with self._lock:
-            self.done += 1
-            self.outcomes[outcome] = self.outcomes.get(outcome, 0) + 1
-            self.show()
-
-    def show(self):
-        if self.quiet:
-            return
-        elapsed = time.monotonic() - self.started
-        rate = self.done / elapsed if elapsed > 0 else 0.0
-        eta = (self.total - self.done) / rate if rate > 0 else float("nan")
-        outcomes = ", ".join(f"{k} {v}" for k, v in sorted(self.outcomes.items()))
-        eta_text = f", about {eta:.0f} s left" if eta == eta else ""
-        print(f"\r  {self.done}/{self.total} meteoroids ({outcomes}) "
-              f"{elapsed:.0f} s{eta_text}    ", end="", flush=True)
-
-    def finish(self):
-        if not self.quiet and self.done:
-            print(flush=True)
-
-
-def _tail(path: Path, progress: _Progress, stop: threading.Event):
+def _tail(path: Path, progress: Progress, stop: threading.Event):
     """Follow a simulator log and feed the progress line."""
     position = 0
     while True:
@@ -303,7 +270,7 @@ def _tail(path: Path, progress: _Progress, stop: threading.Event):
                     if not line or not line.endswith("\n"):
                         break
                     position = f.tell()
-                    match = _Progress.PATTERN.search(line)
+                    match = Progress.PATTERN.search(line)
                     if match:
                         progress.record(match.group(2))
         if stop.is_set():
@@ -323,7 +290,7 @@ def _run_processes(param_file, params, args, env, out: Path) -> int:
     ranges = shard_ranges(int(sim.get("first_index", 0)), count, args.shards)
     logs = []
     procs = []
-    progress = _Progress(count, args.quiet)
+    progress = Progress(count, args.quiet)
     stop_tail = threading.Event()
     tails = []
 
@@ -413,7 +380,7 @@ def _run_composed(param_file, params, args, env) -> int:
     from meteorot_ros.ros.statistics_node import StatisticsNode
     if args.shards != 1:
         raise CommandError("--composed runs one simulator (use --shards without --composed)")
-    progress = _Progress(int(params["simulator"].get("count", 0)), args.quiet)
+    progress = Progress(int(params["simulator"].get("count", 0)), args.quiet)
     with runtime.session(["meteorot", "--ros-args", "--params-file", str(param_file)]) \
             as stop:
         statistics = simulator = None

@@ -13,13 +13,25 @@ body without hitting it again. Torque M = sum r x df about the centre of mass.
 Because rho u^2 factors out, force and torque depend on the attitude only
 through e in the body frame. `DirectionTable` tabulates both interactions'
 coefficients on a nearly equi-angular cube map of body-frame directions
-(computed once per shape at D = 1 m: force scales as D^2, torque as D^3),
-cached on disk under the mesh's content hash, and interpolated bicubically
-by a compiled kernel (`table_lookup`) inlined into the integrator.
+(per unit size: force scales as D^2, torque as D^3), and interpolates them
+bicubically by a compiled kernel (`table_lookup`) inlined into the integrator.
+
+A table is a function of everything that builds it: the mesh (its content
+hash), the size D of the body it is built from (the facet geometry and the
+single-precision ray casts are computed at D, so two sizes give tables that
+differ by up to 5e-7 on a library shape), shadowing, resolution, and the code
+that computes it (`table_build_digest`: the source of the building functions,
+their constants and body.py). All of these are in its file name
+(`table_file_name`), so a table found on disk -- shipped with the package
+(tables/, `meteorot tables build`) or cached by an earlier run -- is always the
+one a fresh build would give, bit for bit.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
+import inspect
 import math
 import os
 import tempfile
@@ -33,7 +45,9 @@ from numba import njit
 from .body import Body
 
 INTERACTIONS = ("specular", "diffuse")
-TABLE_VERSION = 3              # 3: Pade-mapped cube map (2: equi-angular)
+# 4: file name also holds D and the digest of the table-building code
+# (3: Pade-mapped cube map, 2: equi-angular)
+TABLE_VERSION = 4
 DEFAULT_TABLE_RESOLUTION = 24     # cells per cube-face edge
 RAY_BATCH = 400_000               # rays per embree call while tabulating
 SHADOW_RAY_OFFSET = 1e-5          # ray start offset off the facet, in units of D
@@ -276,6 +290,64 @@ def tabulate(body: Body, directions: np.ndarray, shadowing: bool) -> np.ndarray:
     return out
 
 
+# -- table files --------------------------------------------------------------
+
+def _table_build_functions():
+    return (grid_coordinate, grid_tangent, cube_map_directions, _unit_facets, _lit_masks,
+            _shadowed_rays, _intersector, tabulate, DirectionTable.build)
+
+
+@functools.lru_cache(maxsize=None)
+def table_build_digest() -> str:
+    """sha256 of what computes a table's values: the source of the building
+    functions, their constants, and body.py (the facet geometry). Any edit there
+    gives new file names, so tables of other code are never found."""
+    digest = hashlib.sha256(f"table v{TABLE_VERSION}\0".encode())
+    for function in _table_build_functions():
+        digest.update(inspect.getsource(function).encode() + b"\0")
+    constants = (RAY_BATCH, SHADOW_RAY_OFFSET, PADE_SCALE, _FACE_AXES.tolist(),
+                 _FACE_SIGNS.tolist())
+    digest.update(repr(constants).encode() + b"\0")
+    digest.update(Path(inspect.getfile(Body)).read_bytes())
+    return digest.hexdigest()
+
+
+def table_file_name(content_hash: str, size: float, shadowing: bool,
+                    resolution: int = DEFAULT_TABLE_RESOLUTION) -> str:
+    """The file name of a table: mesh hash, D, resolution, shadowing, version, code digest."""
+    return (f"{content_hash[:40]}_D{float(size)!r}_n{int(resolution)}_"
+            f"{'shadow' if shadowing else 'noshadow'}_v{TABLE_VERSION}_"
+            f"{table_build_digest()[:16]}.npy")
+
+
+def _load_table(path: Path, resolution: int):
+    """The values in `path`, or None if it is missing, unreadable or of the wrong shape."""
+    if not path.is_file():
+        return None
+    try:
+        values = np.load(path, allow_pickle=False)
+    except (OSError, ValueError):
+        return None                            # corrupt cache entry: rebuild it
+    if values.shape != (6, resolution + 3, resolution + 3, 12) or values.dtype != np.float64:
+        return None
+    return np.ascontiguousarray(values)
+
+
+def save_table(values: np.ndarray, path: Path) -> Path:
+    """Write a table atomically (concurrent workers never see half a file)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            np.save(handle, values, allow_pickle=False)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
 @dataclass(frozen=True, eq=False)
 class DirectionTable:
     """Force and torque coefficients of one shape over body-frame flow directions."""
@@ -296,30 +368,31 @@ class DirectionTable:
 
     @classmethod
     def for_body(cls, body: Body, shadowing: bool = True, cache_dir=None,
-                 resolution: int = DEFAULT_TABLE_RESOLUTION) -> "DirectionTable":
-        """The body's table from the disk cache, building and storing it if missing."""
-        cache = Path(cache_dir) if cache_dir is not None else default_cache_directory()
-        name = (f"{body.content_hash[:40]}_n{resolution}_"
-                f"{'shadow' if shadowing else 'noshadow'}_v{TABLE_VERSION}.npy")
-        path = cache / name
-        if path.is_file():
-            try:
-                values = np.load(path, allow_pickle=False)
-                if values.shape == (6, resolution + 3, resolution + 3, 12):
-                    return cls(body.content_hash, bool(shadowing), int(resolution), values)
-            except (OSError, ValueError):
-                pass                           # corrupt cache entry: rebuild it
+                 resolution: int = DEFAULT_TABLE_RESOLUTION, search=()) -> "DirectionTable":
+        """The body's table: from the read-only folders `search` (the package's
+        shipped tables), else the disk cache, else built and stored in the cache.
+        Files are found by `table_file_name` alone, so a table built by other
+        code, for another size or resolution is never used."""
+        found = cls.find(body, shadowing, cache_dir, resolution, search)
+        if found is not None:
+            return cls(body.content_hash, bool(shadowing), int(resolution), found[1])
         table = cls.build(body, shadowing, resolution)
-        cache.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=cache, suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as handle:
-                np.save(handle, table.values, allow_pickle=False)
-            os.replace(tmp, path)              # atomic: concurrent workers never see half a file
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        cache = Path(cache_dir) if cache_dir is not None else default_cache_directory()
+        save_table(table.values, cache / table_file_name(body.content_hash, body.size,
+                                                         shadowing, resolution))
         return table
+
+    @staticmethod
+    def find(body: Body, shadowing: bool = True, cache_dir=None,
+             resolution: int = DEFAULT_TABLE_RESOLUTION, search=()):
+        """(path, values) of the body's table in `search` or the cache; None if none."""
+        cache = Path(cache_dir) if cache_dir is not None else default_cache_directory()
+        name = table_file_name(body.content_hash, body.size, shadowing, resolution)
+        for folder in (*[Path(f) for f in search], cache):
+            values = _load_table(folder / name, resolution)
+            if values is not None:
+                return folder / name, values
+        return None
 
     def evaluate(self, direction, interaction: str, size: float = 1.0):
         """Interpolated (force, torque) per unit rho u^2 for a body of diameter `size`."""

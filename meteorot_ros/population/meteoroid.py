@@ -46,6 +46,14 @@ def meteoroid_seed_sequence(seed: int, configuration: int, index: int) -> np.ran
     return np.random.SeedSequence(int(seed), spawn_key=(int(configuration), int(index)))
 
 
+def draw_shape_index(seed: int, configuration: int, index: int, n_shapes: int) -> int:
+    """The shape index of meteoroid (configuration, index): its generator's first
+    draw, as in `draw_meteoroid` (a test checks they agree); cheap, for
+    preparing the direction tables a population will need."""
+    rng = np.random.default_rng(meteoroid_seed_sequence(seed, configuration, index))
+    return int(rng.integers(n_shapes))
+
+
 def draw_meteoroid(seed: int, configuration: int, index: int, n_shapes: int,
                    sampler) -> MeteoroidDraw:
     """Shape index, attitude and release of meteoroid `index` of `configuration`."""
@@ -97,11 +105,13 @@ class WorkerContext:
 
     def table(self, body):
         from meteorot_ros.physics.drag import DirectionTable
-        key = (body.content_hash, self.config.shadowing, self.settings.table_resolution)
+        from meteorot_ros.resources import table_search_folders
+        key = (body.content_hash, body.size, self.config.shadowing,
+               self.settings.table_resolution)
         if key not in self._tables:
             self._tables[key] = DirectionTable.for_body(
                 body, self.config.shadowing, self.config.table_cache,
-                self.settings.table_resolution)
+                self.settings.table_resolution, search=table_search_folders())
         return self._tables[key]
 
     def fly(self, conf: Configuration, configuration: int, index: int, *,
