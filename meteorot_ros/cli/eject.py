@@ -52,8 +52,14 @@ def run(args) -> int:
     settings = settings_from(args)
     body = body_from(args)
     attitude = random_attitude(np.random.default_rng(args.seed))
+    from meteorot_ros.physics.drag import DirectionTable
+    from meteorot_ros.resources import table_search_folders
+    table = DirectionTable.for_body(body, not args.no_shadowing,
+                                    resolution=settings.table_resolution,
+                                    search=table_search_folders())     # shipped, cached or built
     state = eject(body, comet, gas, args.interaction, Release(args.r_au), attitude,
-                  shadowing=not args.no_shadowing, settings=settings, seed=args.seed)
+                  shadowing=not args.no_shadowing, settings=settings, seed=args.seed,
+                  table=table)
     if args.json:
         print(json.dumps(state.as_row(), indent=2))
     else:
