@@ -34,11 +34,16 @@ def prepare_tables(sim: dict, *, quiet: bool = False) -> dict:
         def on_table(name, source):
             bar.set_postfix_str(f"{name}: {source}", refresh=False)
             bar.update(1)
-        counts = tables.prepare(
-            shapes, indices, size=float(sim["size"]), density=config.density,
-            shadowing=config.shadowing, resolution=config.settings().table_resolution,
-            cache_dir=config.table_cache, search=table_search_folders(),
-            workers=max(1, int(sim["workers"])), on_table=on_table)
+        try:
+            counts = tables.prepare(
+                shapes, indices, size=float(sim["size"]), density=config.density,
+                shadowing=config.shadowing, resolution=config.settings().table_resolution,
+                cache_dir=config.table_cache, search=table_search_folders(),
+                workers=max(1, int(sim["workers"])), on_table=on_table)
+        except (ValueError, OSError) as exc:      # a mesh that is no closed body, say
+            from meteorot_ros.cli import CommandError
+            raise CommandError(f"parameters simulator.shape_sets / shapes_directory / "
+                               f"shape: {exc}") from None
         bar.set_postfix_str(", ".join(f"{k} {v}" for k, v in counts.items() if v))
     if not quiet:
         print(f"  direction tables of {len(indices)} shapes ready after "

@@ -173,9 +173,9 @@ def test_no_final_state_is_lost_in_a_burst(tmp_path, ros_env, rock_mesh):
 
 
 def test_meteorot_run_reports_a_mesh_the_simulator_refuses(tmp_path, ros_env):
-    """What `meteorot run` cannot check before the start (a mesh file that
-    exists but is no closed body: the simulator reads it) is still reported:
-    status 1 and the simulator's line naming the parameter and the file.
+    """A mesh file that exists but is no closed body is refused before the
+    nodes start (the run's direction-table stage reads every mesh the
+    population draws): status 2 and one line naming the parameter and the file.
     (Bad parameter values are refused before anything starts:
     test/cli/test_run_parameters.py.)"""
     import numpy as np
@@ -188,7 +188,7 @@ def test_meteorot_run_reports_a_mesh_the_simulator_refuses(tmp_path, ros_env):
     with pytest.raises(AssertionError) as failure:
         meteorot_run(tmp_path / "run", ros_env, broken, timeout=90)
     text = str(failure.value)
-    assert "-> 1" in text and "shape" in text and "broken_rock.stl" in text, text
+    assert "-> 2" in text and "simulator.shape" in text and "broken_rock.stl" in text, text
 
 
 def test_meteorot_run_reads_an_integer_for_a_double(tmp_path, ros_env, rock_mesh):
