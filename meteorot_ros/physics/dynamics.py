@@ -348,6 +348,17 @@ def project_first_integrals(y, inertia):
             _normalise_quaternion(y)
 
 
+@njit(cache=True, inline="always")
+def secant_bracket(h_cross, z_try, outer_radius, h_lo, z_lo, h_hi, z_hi):
+    """One secant iteration's bookkeeping when locating z = outer_radius:
+    (done, h_lo, z_lo, h_hi, z_hi), done when z_try is within 1e-11 relative."""
+    if abs(z_try - outer_radius) <= 1e-11 * outer_radius:
+        return True, h_lo, z_lo, h_hi, z_hi
+    if z_try < outer_radius:
+        return False, h_cross, z_try, h_hi, z_hi
+    return False, h_lo, z_lo, h_cross, z_try
+
+
 @njit(cache=True)
 def _locate_crossing(y, f0, h_step, z_new, outer_radius, K, y_new, y_try, scratch, A, B, C,
                      table, column, size, mass, inertia, mu, nucleus_radius,
@@ -368,12 +379,10 @@ def _locate_crossing(y, f0, h_step, z_new, outer_radius, K, y_new, y_try, scratc
                  table, column, size, mass, inertia, mu, nucleus_radius,
                  production_flux, u_max, speed, log_density)
         z_try = math.sqrt(y_try[0] ** 2 + y_try[1] ** 2 + y_try[2] ** 2)
-        if abs(z_try - outer_radius) <= 1e-11 * outer_radius:
+        done, h_lo, z_lo, h_hi, z_hi = secant_bracket(h_cross, z_try, outer_radius,
+                                                      h_lo, z_lo, h_hi, z_hi)
+        if done:
             break
-        if z_try < outer_radius:
-            h_lo, z_lo = h_cross, z_try
-        else:
-            h_hi, z_hi = h_cross, z_try
     return h_cross
 
 

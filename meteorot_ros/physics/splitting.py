@@ -46,7 +46,8 @@ import numpy as np
 from numba import njit
 
 from .drag import table_lookup
-from .dynamics import FAILED, FELL_BACK, REACHED_OUTER, SEGMENT_END, STEP_LIMIT, gas_state
+from .dynamics import (FAILED, FELL_BACK, REACHED_OUTER, SEGMENT_END, STEP_LIMIT, gas_state,
+                       secant_bracket)
 
 TRANSLATION_FRACTION = 1e-3     # h <= this * z / |v|
 # w is projected onto the carried E after every PROJECT_EVERY-th step (counted
@@ -299,13 +300,10 @@ def _locate_crossing(y, cache, h_step, z_new, outer_radius, y_try, cache_try, ma
             cache_try[j] = cache[j]
         split_step(y_try, cache_try, h_cross, True, mass, inertia, l, q, table, column, size,
                    mu, nucleus_radius, production_flux, u_max, speed, log_density)
-        z_try = cache_try[12]
-        if abs(z_try - outer_radius) <= 1e-11 * outer_radius:
+        done, h_lo, z_lo, h_hi, z_hi = secant_bracket(h_cross, cache_try[12], outer_radius,
+                                                      h_lo, z_lo, h_hi, z_hi)
+        if done:
             break
-        if z_try < outer_radius:
-            h_lo, z_lo = h_cross, z_try
-        else:
-            h_hi, z_hi = h_cross, z_try
     return h_cross
 
 
