@@ -112,7 +112,8 @@ def main(argv=None) -> int:
             dl = math.degrees(math.acos(min(1.0, np.dot(l, l_ref) / np.linalg.norm(l)
                                             / np.linalg.norm(l_ref))))
             rows[n].append((f / f_ref - 1, v / v_ref - 1, tb - tb_ref, dl, cost / c_def))
-            line.append(f"N={n:g}: df {f / f_ref - 1:+.1e} dL {dl:.2f} deg cost {cost / c_def:.3f}")
+            line.append(f"N={n:g}: df {f / f_ref - 1:+.1e} dL {dl:.2f} deg cost {cost / c_def:.3f} "
+                        f"({steps} steps)")
         print("; ".join(line), flush=True)
     print(f"\nD = {args.size} m, from {args.start} Rc, {args.interaction}: per N, median / max "
           f"|df/f|, |dv/v|, |d tumbling| [deg], L angle [deg]; cost vs DOP853 rtol 1e-6")
