@@ -400,13 +400,8 @@ def body_to_marker(body, meteoroid_id: int, stamp_seconds: float, position, atti
     if mesh is None:
         mesh = decimate_mesh(body.vertices, body.faces, max_triangles)
     vertices, faces = mesh
-    msg = Marker()
-    msg.header.stamp = stamp_from_seconds(stamp_seconds)
-    msg.header.frame_id = COMET_FRAME
-    msg.ns = MARKER_NAMESPACE
-    msg.id = int(meteoroid_id)
+    msg = _marker(meteoroid_id, stamp_seconds, Marker.ADD)
     msg.type = Marker.TRIANGLE_LIST
-    msg.action = Marker.ADD
     msg.pose = _pose(position, attitude)
     msg.scale = Vector3(x=1.0, y=1.0, z=1.0)
     msg.color = ColorRGBA(r=float(color[0]), g=float(color[1]), b=float(color[2]),
@@ -419,12 +414,17 @@ def body_to_marker(body, meteoroid_id: int, stamp_seconds: float, position, atti
 
 def marker_delete(meteoroid_id: int, stamp_seconds: float) -> Marker:
     """DELETE of meteoroid <id>'s Marker: it has left the domain (its flight ended)."""
+    return _marker(meteoroid_id, stamp_seconds, Marker.DELETE)
+
+
+def _marker(meteoroid_id: int, stamp_seconds: float, action: int) -> Marker:
+    """The Marker of meteoroid <id> in `comet` (its identity: ns and id), with `action`."""
     msg = Marker()
     msg.header.stamp = stamp_from_seconds(stamp_seconds)
     msg.header.frame_id = COMET_FRAME
     msg.ns = MARKER_NAMESPACE
     msg.id = int(meteoroid_id)
-    msg.action = Marker.DELETE
+    msg.action = action
     return msg
 
 
