@@ -8,7 +8,8 @@
 name: table1
 description: >-
   Reference study: 2P/Encke, 3 gas models x 2 gas-surface interactions x 3 sizes,
-  36 shapes, release uniform in time on the orbit weighted by the gas production rate.
+  36 shapes, release uniform in true anomaly on the orbit weighted by the gas production rate
+  (the paper's reading).
 seed: 20140101
 per_config: 200                  # the spec's full study is ~44,000 per configuration
 comet:
@@ -26,7 +27,7 @@ shapes:
   sets: [clay, fragments, gravel]   # drawn uniformly over all 36 shapes
   directory: null                   # null: the package's shapes/
 shadowing: true
-release_measure: time             # time | true_anomaly (the paper's reading; the tables in docs/ were run in time)
+release_measure: true_anomaly     # the paper's reading (README, "The reference study"); time: a physical stream
 integrator: {}                   # ejection.IntegratorSettings overrides (rtol, ...)
 statistics:
   bootstrap: 1000                # resamples for the error of every median

@@ -2,14 +2,15 @@
 # 3 gas models x 2 interactions x 2 sizes = 12 configurations on 2P/Encke.
 # A 1 mm ejection costs ~8 core-seconds on average (spin up to kHz), so the 1 mm
 # rows are run separately (config/table1_mm.yaml).
-#   meteorot campaign config/table1_cm_dm.yaml --per-config 262 --workers 2 --out out/table1_cm_dm
+#   meteorot campaign config/table1_cm_dm.yaml --per-config 380 --workers 2 --out out/table1_cm_dm
 # Configuration c runs over gas_models x interactions x sizes, sizes fastest;
 # meteoroid i of configuration c draws its shape, attitude and release point
 # from SeedSequence(seed, spawn_key=(c, i)). Every key is validated on load.
 name: table1_cm_dm
 description: >-
   Reference study, 1 cm and 10 cm rows: 2P/Encke, 3 gas models x 2 interactions x 2 sizes,
-  36 shapes, release uniform in time on the orbit weighted by the gas production rate.
+  36 shapes, release uniform in true anomaly on the orbit weighted by the gas production rate
+  (the paper's reading).
 seed: 20140101
 per_config: 200                  # the spec's full study is ~44,000 per configuration
 comet:
@@ -27,7 +28,7 @@ shapes:
   sets: [clay, fragments, gravel]   # drawn uniformly over all 36 shapes
   directory: null                   # null: the package's shapes/
 shadowing: true
-release_measure: time             # time | true_anomaly (the paper's reading; the tables in docs/ were run in time)
+release_measure: true_anomaly     # the paper's reading (README, "The reference study"); time: a physical stream
 integrator: {}                   # ejection.IntegratorSettings overrides (rtol, ...)
 statistics:
   bootstrap: 1000                # resamples for the error of every median

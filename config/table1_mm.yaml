@@ -2,14 +2,15 @@
 # 3 gas models x 2 interactions = 6 configurations on 2P/Encke. A 1 mm
 # meteoroid spins at up to kHz, so one ejection costs ~8 (up to ~70) core-s:
 # 202 per configuration (>= 200 ejected) take about 85 minutes on 2 workers.
-#   meteorot campaign config/table1_mm.yaml --per-config 202 --workers 2 --out out/table1_mm
+#   meteorot campaign config/table1_mm.yaml --per-config 302 --workers 2 --out out/table1_mm
 # Configuration c runs over gas_models x interactions x sizes, sizes fastest;
 # meteoroid i of configuration c draws its shape, attitude and release point
 # from SeedSequence(seed, spawn_key=(c, i)). Every key is validated on load.
 name: table1_mm
 description: >-
   Reference study, 1 mm rows: 2P/Encke, 3 gas models x 2 gas-surface interactions,
-  36 shapes, release uniform in time on the orbit weighted by the gas production rate.
+  36 shapes, release uniform in true anomaly on the orbit weighted by the gas production rate
+  (the paper's reading).
 seed: 20140101
 per_config: 200                  # the spec's full study is ~44,000 per configuration
 comet:
@@ -27,7 +28,7 @@ shapes:
   sets: [clay, fragments, gravel]   # drawn uniformly over all 36 shapes
   directory: null                   # null: the package's shapes/
 shadowing: true
-release_measure: time             # time | true_anomaly (the paper's reading; the tables in docs/ were run in time)
+release_measure: true_anomaly     # the paper's reading (README, "The reference study"); time: a physical stream
 integrator: {}                   # ejection.IntegratorSettings overrides (rtol, ...)
 statistics:
   bootstrap: 1000                # resamples for the error of every median

@@ -1,6 +1,6 @@
 """`meteorot shapes generate|render|check`: the shape library.
 
-    meteorot shapes generate [--out DIR] [--seed N] [--directions N]
+    meteorot shapes generate [--out DIR] [--seed N] [--directions N] [--irregularity X]
     meteorot shapes render   [--shapes DIR] [--out FILE]
     meteorot shapes check    [--shapes DIR] [--recompute] [--asymmetry]
 
@@ -46,6 +46,9 @@ def register(subparsers) -> None:
                           help="generator seed (default: the shipped library's)")
     generate.add_argument("--directions", type=int, default=None,
                           help="flow directions for the asymmetry means (default 300)")
+    generate.add_argument("--irregularity", type=float, default=None,
+                          help="scale of every departure from the rounded core "
+                               "(default: the calibrated library value)")
     generate.set_defaults(func=_generate)
 
     render = commands.add_parser("render", help="draw a PNG contact sheet, one row per set")
@@ -66,6 +69,7 @@ def register(subparsers) -> None:
 
 def _generate(args) -> int:
     from meteorot_ros.shape_library import generator as shape_generator
+    from meteorot_ros.shape_library import library
     from meteorot_ros.shape_library import sets as shapes
 
     out = args.out if args.out is not None else resources.shapes_directory()
@@ -77,11 +81,15 @@ def _generate(args) -> int:
     def progress(record):
         print(f"{record['file']:28s} {record['facets']:6d} facets  "
               f"b/a {record['b_over_a']:.3f}  c/a {record['c_over_a']:.3f}  "
-              f"convexity {record['convexity']:.4f}  asymmetry (diffuse, shadowed) "
-              f"{record['asymmetry']['diffuse_shadowed']:.4f}", flush=True)
+              f"convexity {record['convexity']:.4f}  windmill (diffuse, shadowed) "
+              f"{record['windmill']['diffuse_shadowed']:.4f}", flush=True)
 
-    manifest = shape_generator.write_library(out, seed, directions=directions,
-                                             progress=progress)
+    irregularity = (shape_generator.LIBRARY_IRREGULARITY if args.irregularity is None
+                    else args.irregularity)
+    print(f"choosing {library.CANDIDATES} candidates per shape by windmill asymmetry ...",
+          flush=True)
+    manifest = library.write_library(out, seed, directions=directions,
+                                     irregularity=irregularity, progress=progress)
     print(f"wrote {manifest}")
     return 0
 
@@ -93,7 +101,14 @@ def _render(args) -> int:
     directory = shapes_argument(args)
     sets = shapes.load_bodies(directory, 1.0)
     out = args.out if args.out is not None else directory / shapes.CONTACT_SHEET_NAME
-    contact_sheet.render_contact_sheet(sets, out)
+    labels = None
+    if (directory / shapes.MANIFEST_NAME).is_file():
+        labels = {r.name: f"W {r.windmill['diffuse_shadowed']:.4f}"
+                  for r in shapes.read_manifest(directory).shapes}
+    contact_sheet.render_contact_sheet(
+        sets, out, labels=labels,
+        title="" if labels is None else "windmill asymmetry W (diffuse, shadowed; "
+                                        "shape_library/windmill.py) under each name")
     print(f"wrote {out}")
     return 0
 

@@ -1,12 +1,11 @@
 """`meteorot tables build`: the direction tables that ship with the package.
 
-    meteorot tables build [--out DIR] [--size D ...] [--workers W]
+    meteorot tables build [--out DIR] [--workers W]
 
 Builds, from the current code, the table of every shape of the library
-(shapes/, with shadowing, the default resolution) at each size D (default:
-the size of config/simulator.yaml, 0.01 m) into DIR (default: the source
-tree's tables/), removes every other table file there (other code, sizes or
-versions), and writes DIR/manifest.json (file, shape, sha256, the code
+(shapes/, with shadowing, the default resolution; one table serves every
+size) into DIR (default: the source tree's tables/), removes every other
+table file there (other code, shapes or versions), and writes DIR/manifest.json (file, shape, sha256, the code
 digest and library versions). `meteorot run` and campaigns find these files
 before their cache (physics/drag.py: the file name is the table's whole key),
 and test/physics/test_shipped_tables.py rebuilds the cheapest ones and
@@ -20,7 +19,6 @@ import json
 import time
 from pathlib import Path
 
-DEFAULT_SIZES = (0.01,)
 
 
 def register(subparsers):
@@ -30,8 +28,6 @@ def register(subparsers):
     sub.required = True
     b = sub.add_parser("build", help="build every library shape's table into tables/")
     b.add_argument("--out", metavar="DIR", help="output folder (default: the package's tables/)")
-    b.add_argument("--size", type=float, action="append", metavar="D",
-                   help=f"body size in m; repeatable (default: {DEFAULT_SIZES[0]})")
     b.add_argument("--workers", type=int, default=2, help="build processes (default 2)")
     b.set_defaults(func=build_command)
 
@@ -60,26 +56,22 @@ def build_command(args) -> int:
     from meteorot_ros.resources import tables_directory
     from meteorot_ros.shape_library.sets import shape_sets
     out = Path(args.out) if args.out else tables_directory()
-    sizes = tuple(args.size or DEFAULT_SIZES)
     library = shape_sets(None)
     shapes = [(s, Path(p)) for s in sorted(library) for p in sorted(library[s])]
     out.mkdir(parents=True, exist_ok=True)
     started = time.monotonic()
-    with tqdm(total=len(shapes) * len(sizes), desc="building direction tables",
-              unit="table") as bar:
-        build_library(shapes, out, sizes=sizes, shadowing=True,
-                      resolution=DEFAULT_TABLE_RESOLUTION, workers=args.workers,
-                      on_table=lambda name, size: bar.update(1))
+    with tqdm(total=len(shapes), desc="building direction tables", unit="table") as bar:
+        build_library(shapes, out, shadowing=True, resolution=DEFAULT_TABLE_RESOLUTION,
+                      workers=args.workers, on_table=lambda name: bar.update(1))
     entries, keep = [], set()
-    for size in sizes:
-        for shape_set, path in shapes:
-            body = load_body(path, size, shape_set=shape_set)
-            name = table_file_name(body.content_hash, size, True, DEFAULT_TABLE_RESOLUTION)
-            keep.add(name)
-            entries.append({"file": name, "shape": f"{shape_set}/{path.name}", "size": size,
-                            "facets": body.facet_count, "shadowing": True,
-                            "resolution": DEFAULT_TABLE_RESOLUTION,
-                            "sha256": hashlib.sha256((out / name).read_bytes()).hexdigest()})
+    for shape_set, path in shapes:
+        body = load_body(path, 1.0, shape_set=shape_set)
+        name = table_file_name(body.content_hash, True, DEFAULT_TABLE_RESOLUTION)
+        keep.add(name)
+        entries.append({"file": name, "shape": f"{shape_set}/{path.name}",
+                        "facets": body.facet_count, "shadowing": True,
+                        "resolution": DEFAULT_TABLE_RESOLUTION,
+                        "sha256": hashlib.sha256((out / name).read_bytes()).hexdigest()})
     removed = [p for p in out.glob("*.npy") if p.name not in keep]
     for p in removed:
         p.unlink()

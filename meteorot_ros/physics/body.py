@@ -48,6 +48,18 @@ class Body:
     areas: np.ndarray           # (F,) [m^2]
     centroids: np.ndarray       # (F, 3) facet centroids relative to the CoM [m]
     content_hash: str           # sha256 of the mesh as given (vertices, faces)
+    unit_vertices: np.ndarray | None = None  # (V, 3) the same body at D = 1 m, exactly
+
+    def at_unit_size(self) -> "Body":
+        """This body at D = 1 m, computed from the unit-size vertices that every
+        size is scaled from, so it is the same object bit for bit whatever D
+        this body has (the direction tables are built from it)."""
+        if self.unit_vertices is None:
+            raise ValueError(f"body {self.name!r} has no unit-size geometry (not built by "
+                             "body_from_mesh)")
+        return _sized_body(self.unit_vertices, self.faces, 1.0, self.density,
+                           name=self.name, shape_set=self.shape_set, source=self.source,
+                           content_hash=self.content_hash)
 
     @property
     def facet_count(self) -> int:
@@ -151,6 +163,13 @@ def body_from_mesh(mesh: trimesh.Trimesh, size: float, density: float = 1600.0, 
     digest.update(faces.astype("<i8").tobytes())
     content_hash = digest.hexdigest()
 
+    return _sized_body(unit_vertices, faces, float(size), float(density), name=name,
+                       shape_set=shape_set, source=str(source), content_hash=content_hash)
+
+
+def _sized_body(unit_vertices: np.ndarray, faces: np.ndarray, size: float, density: float, *,
+                name: str, shape_set: str, source: str, content_hash: str) -> Body:
+    """The body of diameter `size` scaled from its unit-size principal-frame vertices."""
     body_vertices = unit_vertices * size
     body_mesh = trimesh.Trimesh(body_vertices, faces, process=False)
     triangles = body_mesh.triangles
@@ -174,6 +193,7 @@ def body_from_mesh(mesh: trimesh.Trimesh, size: float, density: float = 1600.0, 
         areas=np.ascontiguousarray(0.5 * double_area),
         centroids=np.ascontiguousarray(triangles.mean(axis=1)),
         content_hash=content_hash,
+        unit_vertices=unit_vertices,
     )
 
 

@@ -17,11 +17,13 @@ coefficients on a nearly equi-angular cube map of body-frame directions
 bicubically by a compiled kernel (`table_lookup`) inlined into the integrator.
 
 A table is a function of everything that builds it: the mesh (its content
-hash), the size D of the body it is built from (the facet geometry and the
-single-precision ray casts are computed at D, so two sizes give tables that
-differ by up to 5e-7 on a library shape), shadowing, resolution, and the code
-that computes it (`table_build_digest`: the source of the building functions,
-their constants and body.py). All of these are in its file name
+hash), shadowing, resolution, and the code that computes it
+(`table_build_digest`: the source of the building functions, their constants
+and body.py). It does not depend on the size D of the body it is asked for:
+it is always built from the same body at D = 1 m (`Body.at_unit_size`, scaled
+from the unit-size vertices that every size is scaled from), so one table
+serves every size, bit for bit. (Tables of TABLE_VERSION 4 were built at each
+size: two sizes differed by up to 5e-7.) All of these are in its file name
 (`table_file_name`), so a table found on disk -- shipped with the package
 (tables/, `meteorot tables build`) or cached by an earlier run -- is always the
 one a fresh build would give, bit for bit.
@@ -47,7 +49,7 @@ from .body import Body
 INTERACTIONS = ("specular", "diffuse")
 # 4: file name also holds D and the digest of the table-building code
 # (3: Pade-mapped cube map, 2: equi-angular)
-TABLE_VERSION = 4
+TABLE_VERSION = 5
 DEFAULT_TABLE_RESOLUTION = 24     # cells per cube-face edge
 RAY_BATCH = 400_000               # rays per embree call while tabulating
 SHADOW_RAY_OFFSET = 1e-5          # ray start offset off the facet, in units of D
@@ -308,14 +310,14 @@ def table_build_digest() -> str:
     constants = (RAY_BATCH, SHADOW_RAY_OFFSET, PADE_SCALE, _FACE_AXES.tolist(),
                  _FACE_SIGNS.tolist())
     digest.update(repr(constants).encode() + b"\0")
-    digest.update(Path(inspect.getfile(Body)).read_bytes())
+    digest.update(Path(inspect.getfile(Body)).read_bytes())   # at_unit_size, facet geometry
     return digest.hexdigest()
 
 
-def table_file_name(content_hash: str, size: float, shadowing: bool,
+def table_file_name(content_hash: str, shadowing: bool,
                     resolution: int = DEFAULT_TABLE_RESOLUTION) -> str:
-    """The file name of a table: mesh hash, D, resolution, shadowing, version, code digest."""
-    return (f"{content_hash[:40]}_D{float(size)!r}_n{int(resolution)}_"
+    """The file name of a table: mesh hash, resolution, shadowing, version, code digest."""
+    return (f"{content_hash[:40]}_n{int(resolution)}_"
             f"{'shadow' if shadowing else 'noshadow'}_v{TABLE_VERSION}_"
             f"{table_build_digest()[:16]}.npy")
 
@@ -361,7 +363,7 @@ class DirectionTable:
     def build(cls, body: Body, shadowing: bool = True,
               resolution: int = DEFAULT_TABLE_RESOLUTION) -> "DirectionTable":
         nodes = cube_map_directions(resolution)
-        values = tabulate(body, nodes.reshape(-1, 3), shadowing).reshape(
+        values = tabulate(body.at_unit_size(), nodes.reshape(-1, 3), shadowing).reshape(
             nodes.shape[:3] + (12,))
         return cls(body.content_hash, bool(shadowing), int(resolution),
                    np.ascontiguousarray(values))
@@ -372,13 +374,13 @@ class DirectionTable:
         """The body's table: from the read-only folders `search` (the package's
         shipped tables), else the disk cache, else built and stored in the cache.
         Files are found by `table_file_name` alone, so a table built by other
-        code, for another size or resolution is never used."""
+        code or at another resolution is never used; every size shares one."""
         found = cls.find(body, shadowing, cache_dir, resolution, search)
         if found is not None:
             return cls(body.content_hash, bool(shadowing), int(resolution), found[1])
         table = cls.build(body, shadowing, resolution)
         cache = Path(cache_dir) if cache_dir is not None else default_cache_directory()
-        save_table(table.values, cache / table_file_name(body.content_hash, body.size,
+        save_table(table.values, cache / table_file_name(body.content_hash,
                                                          shadowing, resolution))
         return table
 
@@ -387,7 +389,7 @@ class DirectionTable:
              resolution: int = DEFAULT_TABLE_RESOLUTION, search=()):
         """(path, values) of the body's table in `search` or the cache; None if none."""
         cache = Path(cache_dir) if cache_dir is not None else default_cache_directory()
-        name = table_file_name(body.content_hash, body.size, shadowing, resolution)
+        name = table_file_name(body.content_hash, shadowing, resolution)
         for folder in (*[Path(f) for f in search], cache):
             values = _load_table(folder / name, resolution)
             if values is not None:

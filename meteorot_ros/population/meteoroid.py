@@ -129,8 +129,7 @@ class WorkerContext:
     def table(self, body):
         from meteorot_ros.physics.drag import DirectionTable
         from meteorot_ros.resources import table_search_folders
-        key = (body.content_hash, body.size, self.config.shadowing,
-               self.settings.table_resolution)
+        key = (body.content_hash, self.config.shadowing, self.settings.table_resolution)
         if key not in self._tables:
             self._tables[key] = DirectionTable.for_body(
                 body, self.config.shadowing, self.config.table_cache,

@@ -36,7 +36,7 @@ def build_table(shape_set: str, path: str, size: float, density: float, shadowin
     if out_dir is not None:                 # the shipped tables: always a fresh build
         table = DirectionTable.build(body, shadowing, resolution)
         save_table(table.values, Path(out_dir) / table_file_name(
-            body.content_hash, size, shadowing, resolution))
+            body.content_hash, shadowing, resolution))
         return "built"
     DirectionTable.for_body(body, shadowing, cache_dir, resolution)
     return "built"
@@ -70,15 +70,16 @@ def prepare(shapes, indices, *, size: float, density: float, shadowing: bool,
     return counts
 
 
-def build_library(shapes, out_dir, *, sizes, shadowing: bool, resolution: int,
+def build_library(shapes, out_dir, *, shadowing: bool, resolution: int,
                   density: float = 1600.0, workers: int = 1, on_table=None) -> list[Path]:
-    """Fresh builds of every shape's table at each size into out_dir (shipped tables)."""
-    tasks = [((i, size), (shape_set, str(path), size, density, shadowing, None, resolution,
-                          str(out_dir)))
-             for size in sizes for i, (shape_set, path) in enumerate(shapes)]
-    for (i, size), _ in _run(build_table, tasks, workers):
+    """Fresh builds of every shape's table into out_dir (the shipped tables; one
+    table serves every size)."""
+    tasks = [(i, (shape_set, str(path), 1.0, density, shadowing, None, resolution,
+                  str(out_dir)))
+             for i, (shape_set, path) in enumerate(shapes)]
+    for i, _ in _run(build_table, tasks, workers):
         if on_table:
-            on_table(Path(shapes[i][1]).stem, size)
+            on_table(Path(shapes[i][1]).stem)
     return sorted(Path(out_dir).glob("*.npy"))
 
 

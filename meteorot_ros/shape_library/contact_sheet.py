@@ -65,10 +65,13 @@ def draw_body(ax, vertices, faces, colour=_DEFAULT_COLOUR):
     ax.set_axis_off()
 
 
-def render_contact_sheet(sets: dict, out_file, *, title: str = "", dpi: int = 110) -> Path:
+def render_contact_sheet(sets: dict, out_file, *, title: str = "", dpi: int = 110,
+                         labels: dict | None = None) -> Path:
     """Render {set name: [Body or trimesh.Trimesh, ...]} to a PNG, one row per set.
 
     Shapes are drawn at equal volume, so their forms, not sizes, compare.
+    `labels` ({shape name: text}) adds a second title line per shape (the
+    library's: its windmill asymmetry W).
     """
     import matplotlib
     matplotlib.use("Agg", force=False)
@@ -100,12 +103,14 @@ def render_contact_sheet(sets: dict, out_file, *, title: str = "", dpi: int = 11
                       SET_COLOURS.get(name, _DEFAULT_COLOUR))
             ax.set_xlim(-extent, extent)
             ax.set_ylim(-extent, extent)
-            ax.set_title(shape.name, fontsize=6, pad=1)
+            label = (labels or {}).get(shape.name)
+            ax.set_title(shape.name if label is None else f"{shape.name}\n{label}",
+                         fontsize=6, pad=1)
         axes[row, 0].text(-0.08, 0.5, name, transform=axes[row, 0].transAxes, rotation=90,
                           ha="right", va="center", fontsize=10, fontweight="bold")
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.subplots_adjust(left=0.03, right=0.995, top=0.93 if title else 0.97, bottom=0.01,
+    fig.subplots_adjust(left=0.03, right=0.995, top=0.86 if title else 0.97, bottom=0.01,
                         wspace=0.02, hspace=0.12)
     out_file.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out_file, dpi=dpi, facecolor="white", metadata={"Software": None})

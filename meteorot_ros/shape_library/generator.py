@@ -10,9 +10,12 @@ fragments  a block cut by successive random planes (a convex polytope with
            so that every facet stays on its face plane, a few with
            conchoidal "chip" scars (spherical scoops: non-convex), then a
            fine roughness displaced along the vertex normals.
-gravel     a smooth convex body (the p-norm gauge of random half-spaces:
-           a polytope with every edge rounded off) with a low-frequency
-           radial perturbation; convexity above 0.97.
+gravel     a worn pebble as a 0.5 mm laser scan sees it: a rounded core (the
+           p-norm gauge of random half-spaces: a polytope with every edge
+           rounded off) with a low-frequency radial perturbation, 3-6
+           abraded flat spots (plane cuts: exactly planar patches with a
+           rim), grain-scale bumps and 2-4 shallow conchoidal chips;
+           convexity above 0.955.
 clay       a lumpy block (gauge with a large p) with multi-scale radial
            noise, Gaussian pits and narrow open cracks (radial grooves).
 
@@ -33,7 +36,6 @@ are in `meteorot_ros.shape_library.meshes`.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,6 +52,25 @@ from .meshes import bisect_to, convex_mesh, geodesic_sphere, ply_bytes, unit, ve
 SET_NAMES = _shapes.LIBRARY_SETS  # fragments, gravel, clay
 SHAPES_PER_SET = 12
 DEFAULT_SEED = 2014
+GENERATOR_VERSION = 2
+GRAVEL_FREQUENCY = 18          # geodesic sphere: 20 f^2 facets (6,480)
+CLAY_FREQUENCY = 20            # 8,000 facets
+IRREGULARITY_MAX = 3.0
+# The library's overall irregularity, the one number calibrated on the paper
+# (on its M2002-050 diffuse row only; README, "Shape library"). Two knobs:
+# LIBRARY_IRREGULARITY scales every departure from the rounded core (fragment
+# cut depths, chips and roughness; gravel core spread, flat spots, bumps and
+# chips; clay core spread, bumps, pits and cracks), and WINDMILL_LEVEL scales
+# the windmill asymmetry the library's candidates are chosen at (library.py).
+# Measured: doubling the irregularity raises the library's mean log W by only
+# 0.07, so the level of W, which sets the spin rates, is WINDMILL_LEVEL's.
+LIBRARY_IRREGULARITY = 1.0
+WINDMILL_LEVEL = 1.0
+IRREGULARITY_CALIBRATION = (
+    "M2002-050 diffuse, release in true anomaly, 120 meteoroids per size (seed 20140101): "
+    "median f / paper 0.73 +- 0.08 (1 mm), 1.00 +- 0.10 (1 cm), 0.99 +- 0.07 (10 cm); "
+    "error-weighted geometric mean 0.925 +- 0.046, within 1.7 sigma of 1, so the design "
+    "values (irregularity 1, windmill level 1) are kept")
 VOLUME_RANGE_CM3 = (0.5, 17.0)
 B_OVER_A_RANGE = (0.5, 0.9)
 C_OVER_A_RANGE = (0.3, 0.8)
@@ -59,23 +80,28 @@ _MAX_ATTEMPTS = 20
 # how each set is made, for the manifest and the README
 SET_DESCRIPTIONS = {
     "fragments": (
-        "A random block cut by 7-14 successive random planes (convex polytope "
-        "from scipy HalfspaceIntersection + ConvexHull), refined by "
+        "A random block cut by 7-14 successive random planes (each at 1 - "
+        "irregularity x U(0.15, 0.55) of the current support distance; convex "
+        "polytope from scipy HalfspaceIntersection + ConvexHull), refined by "
         "longest-edge bisection to ~5,000-7,000 facets that stay on their "
         "face planes; 4 of 12 carry 1-2 conchoidal chip scars (spherical "
         "scoops, non-convex); a fine roughness (~0.1 % of the size) along "
         "the vertex normals keeps the faces nearly coplanar and the edges "
         "sharp."),
     "gravel": (
-        "A smooth convex pebble: the p-norm (p = 2.5-4.5) gauge of 10-18 "
-        "random half-spaces, a polytope with all edges rounded off, times a "
-        "low-frequency radial perturbation of ~3 %, sampled on a geodesic "
-        "sphere of 5,120 facets; convexity above 0.97."),
+        "A worn pebble: the p-norm (p = 2.5-4.5) gauge of 6-12 random "
+        "half-spaces at distances 1 - irregularity x U(0, 0.35) (a polytope "
+        "with all edges rounded off), times a low-frequency radial perturbation "
+        "of ~3 %; 3-6 abraded flat spots (caps cut off at 5-12 % of the "
+        "support distance: planar patches with a rim), grain-scale bumps "
+        "(three octaves, ~1 %) and 2-4 shallow spherical-cap chips (3-6 % "
+        "deep); on a geodesic sphere of 6,480 facets; convexity above 0.955."),
     "clay": (
-        "A lumpy block (gauge of 6-10 half-spaces, p = 5-9) with multi-scale "
-        "radial noise (five octaves), 4-8 Gaussian pits and 1-2 narrow open "
-        "cracks (radial grooves along great-circle arcs), sampled on a "
-        "geodesic sphere of 8,000 facets; clearly non-convex."),
+        "A lumpy block (gauge of 6-10 half-spaces at distances 1 - "
+        "irregularity x U(0, 0.3), p = 5-9) with multi-scale radial noise "
+        "(five octaves), 4-8 Gaussian pits (holes) and 1-2 narrow open cracks "
+        "(radial grooves along great-circle arcs), sampled on a geodesic "
+        "sphere of 8,000 facets; clearly non-convex."),
 }
 
 
@@ -179,12 +205,34 @@ def _sphere(frequency):
     return _SPHERES[frequency]
 
 
-def _gravel_radius(rng, directions):
-    normals = _spanning_normals(rng, int(rng.integers(10, 19)), directions)
-    distances = rng.uniform(0.75, 1.0, len(normals))
+def _gravel_radius(rng, directions, irregularity):
+    """A worn pebble as a 0.5 mm scan sees it: a rounded convex core, abraded
+    flat spots (plane cuts: exactly planar patches with a rim), grain-scale
+    bumps and a few conchoidal chips (shallow spherical-cap scoops)."""
+    normals = _spanning_normals(rng, int(rng.integers(6, 13)), directions)
+    distances = np.maximum(0.3, 1.0 - irregularity * rng.uniform(0.0, 0.35, len(normals)))
     radius = _gauge_radius(directions, normals, distances, rng.uniform(2.5, 4.5))
     wobble = _fractal(rng, directions, rng.uniform(1.5, 2.5), 2, 1.5)
-    return radius * np.exp(rng.uniform(0.02, 0.035) * wobble)
+    radius = radius * np.exp(rng.uniform(0.02, 0.035) * wobble)
+    # flat spots: cut a cap off along random normals (the body stays convex)
+    for normal in _random_directions(rng, int(rng.integers(3, 7))):
+        cosine = directions @ normal
+        support = float(np.max(radius * cosine))
+        depth = irregularity * rng.uniform(0.05, 0.12)
+        plane = support * (1.0 - depth)
+        cut = np.where(cosine > 1e-9, plane / np.maximum(cosine, 1e-9), np.inf)
+        radius = np.minimum(radius, cut)
+    # grain-scale bumps (a few % of the size, three octaves)
+    bumps = _fractal(rng, directions, rng.uniform(6.0, 9.0), 3, 1.0)
+    radius = radius * np.exp(irregularity * rng.uniform(0.008, 0.014) * bumps)
+    # chips: spherical-cap scoops, deepest at their centre
+    for centre in _random_directions(rng, int(rng.integers(2, 5))):
+        width = rng.uniform(0.2, 0.35)
+        depth = irregularity * rng.uniform(0.03, 0.06)
+        angle = np.arccos(np.clip(directions @ centre, -1.0, 1.0))
+        cap = np.sqrt(np.clip(1.0 - (angle / width) ** 2, 0.0, 1.0))
+        radius = radius * (1.0 - depth * cap)
+    return radius
 
 
 def _arc_distance(directions, start, tangent, length):
@@ -202,17 +250,17 @@ def _arc_distance(directions, start, tangent, length):
     return distance, angle / length
 
 
-def _clay_radius(rng, directions):
+def _clay_radius(rng, directions, irregularity):
     normals = _spanning_normals(rng, int(rng.integers(6, 11)), directions)
-    distances = rng.uniform(0.7, 1.0, len(normals))
+    distances = np.maximum(0.3, 1.0 - irregularity * rng.uniform(0.0, 0.3, len(normals)))
     radius = _gauge_radius(directions, normals, distances, rng.uniform(5.0, 9.0))
     # multi-scale bumps: five octaves from lumps to grains
     bumps = _fractal(rng, directions, rng.uniform(2.0, 3.0), 5, 1.0)
-    radius = radius * np.exp(rng.uniform(0.06, 0.08) * bumps)
+    radius = radius * np.exp(irregularity * rng.uniform(0.06, 0.08) * bumps)
     # pits: Gaussian depressions
     for centre in _random_directions(rng, int(rng.integers(4, 9))):
         width = rng.uniform(0.10, 0.22)
-        depth = rng.uniform(0.08, 0.18)
+        depth = min(0.6, irregularity * rng.uniform(0.08, 0.18))
         angle = np.arccos(np.clip(directions @ centre, -1.0, 1.0))
         radius = radius * (1.0 - depth * np.exp(-0.5 * (angle / width) ** 2))
     # open cracks: narrow grooves along great-circle arcs, deepest mid-way
@@ -223,7 +271,7 @@ def _clay_radius(rng, directions):
         distance, along = _arc_distance(directions, start, tangent, length)
         profile = np.sin(np.pi * np.clip(along, 0.0, 1.0)) ** 0.5
         width = rng.uniform(0.045, 0.065)
-        depth = rng.uniform(0.18, 0.30)
+        depth = min(0.6, irregularity * rng.uniform(0.18, 0.30))
         radius = radius * (1.0 - depth * profile * np.exp(-0.5 * (distance / width) ** 2))
     return radius
 
@@ -231,7 +279,7 @@ def _clay_radius(rng, directions):
 # --------------------------------------------------------------------------
 # fragments: plane cuts of a block, refined without leaving the faces
 
-def _cut_block(rng):
+def _cut_block(rng, irregularity):
     """Vertices of a block cut by successive random planes."""
     half = np.array([1.0, rng.uniform(0.7, 1.0), rng.uniform(0.5, 0.9)])
     normals = [np.array(v, dtype=float) for v in np.vstack([np.eye(3), -np.eye(3)])]
@@ -242,7 +290,7 @@ def _cut_block(rng):
         normal = _random_directions(rng, 1)[0]
         support = float(np.max(points @ normal))
         normals.append(normal)
-        offsets.append(rng.uniform(0.45, 0.85) * support)
+        offsets.append(max(0.2, 1.0 - irregularity * rng.uniform(0.15, 0.55)) * support)
         halfspaces = np.hstack([np.array(normals), -np.array(offsets)[:, None]])
         points = HalfspaceIntersection(halfspaces, np.zeros(3)).intersections
         points = _merge_close(points, 0.03)
@@ -258,7 +306,7 @@ def _merge_close(points, tolerance):
     return np.array(kept)
 
 
-def _chip(rng, vertices, faces):
+def _chip(rng, vertices, faces, irregularity):
     """Carve a conchoidal scar: push the vertices inside a sphere whose centre
     lies outside the body along rays from that centre onto the sphere.
 
@@ -267,7 +315,7 @@ def _chip(rng, vertices, faces):
     size = float(np.ptp(vertices, axis=0).max())
     direction = _random_directions(rng, 1)[0]
     radius = rng.uniform(0.35, 0.7) * size
-    depth = rng.uniform(0.06, 0.12) * size
+    depth = irregularity * rng.uniform(0.06, 0.12) * size
     support = float(np.max(vertices @ direction))
     centre = direction * (support + radius - depth)
     offset = vertices - centre
@@ -284,8 +332,8 @@ def _chip(rng, vertices, faces):
     return moved
 
 
-def _fragment_mesh(rng, index):
-    points = _cut_block(rng)
+def _fragment_mesh(rng, index, irregularity):
+    points = _cut_block(rng, irregularity)
     vertices, faces = convex_mesh(points)
     target = 2 * int(rng.integers(2500, 3500))
     vertices, faces = bisect_to(vertices, faces, target)
@@ -294,7 +342,7 @@ def _fragment_mesh(rng, index):
     for _ in range(500):
         if made == chips:
             break
-        carved = _chip(rng, vertices, faces)
+        carved = _chip(rng, vertices, faces, irregularity)
         if carved is not None:
             vertices = carved
             made += 1
@@ -334,8 +382,23 @@ def _targets(rng):
     return b, c[order], volume
 
 
-def generate_shape(shape_set: str, index: int, seed: int = DEFAULT_SEED) -> GeneratedShape:
-    """Shape `index` (0-11) of `shape_set`, from its own seed sequence."""
+def check_irregularity(irregularity) -> float:
+    if not (isinstance(irregularity, (int, float, np.floating))
+            and not isinstance(irregularity, bool)
+            and math.isfinite(irregularity) and 0.0 < irregularity <= IRREGULARITY_MAX):
+        raise ValueError(f"irregularity must be in (0, {IRREGULARITY_MAX:g}], got {irregularity!r}")
+    return float(irregularity)
+
+
+def generate_shape(shape_set: str, index: int, seed: int = DEFAULT_SEED,
+                   irregularity: float = LIBRARY_IRREGULARITY,
+                   candidate: int = 0) -> GeneratedShape:
+    """Candidate `candidate` of shape `index` (0-11) of `shape_set`, from its own
+    seed sequence, with every departure from the rounded core scaled by
+    `irregularity`. (Which candidate the library keeps: `library.plan`.)"""
+    irregularity = check_irregularity(irregularity)
+    if not (isinstance(candidate, (int, np.integer)) and candidate >= 0):
+        raise ValueError(f"candidate must be a non-negative integer, got {candidate!r}")
     if shape_set not in _SET_INDEX:
         raise ValueError(f"unknown shape set {shape_set!r} (expected one of {SET_NAMES})")
     if not 0 <= index < SHAPES_PER_SET:
@@ -344,20 +407,21 @@ def generate_shape(shape_set: str, index: int, seed: int = DEFAULT_SEED) -> Gene
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     b, c, volume = _targets(np.random.default_rng([seed, _SET_INDEX[shape_set], 1000]))
     for attempt in range(_MAX_ATTEMPTS):
-        rng = np.random.default_rng([seed, _SET_INDEX[shape_set], index, attempt])
+        rng = np.random.default_rng([seed, _SET_INDEX[shape_set], index, candidate, attempt])
         if shape_set == "fragments":
-            fragment = _fragment_mesh(rng, index)
+            fragment = _fragment_mesh(rng, index, irregularity)
             if fragment is None:
                 continue
             vertices, faces = fragment
         else:
-            frequency = 16 if shape_set == "gravel" else 20
+            frequency = GRAVEL_FREQUENCY if shape_set == "gravel" else CLAY_FREQUENCY
             directions, faces = _sphere(frequency)
-            radius = (_gravel_radius if shape_set == "gravel" else _clay_radius)(rng, directions)
+            radius = (_gravel_radius if shape_set == "gravel" else _clay_radius)(
+                rng, directions, irregularity)
             vertices = directions * radius[:, None]
         vertices = _fit_to_target(vertices, faces, b[index], c[index], volume[index])
         if shape_set == "fragments":
-            vertices = _roughen(rng, vertices, faces, 0.0006, 0.06)
+            vertices = _roughen(rng, vertices, faces, 0.0006 * irregularity, 0.06)
         # what will be stored: float32 coordinates
         vertices = vertices.astype(np.float32).astype(float)
         mesh = trimesh.Trimesh(vertices, faces, process=False)
@@ -365,32 +429,3 @@ def generate_shape(shape_set: str, index: int, seed: int = DEFAULT_SEED) -> Gene
                 and np.all(mesh.area_faces > 0) and _shapes.self_intersections(mesh) == 0):
             return GeneratedShape(shape_set, f"{shape_set}_{index + 1:02d}", vertices, faces)
     raise RuntimeError(f"{shape_set} shape {index}: no valid mesh in {_MAX_ATTEMPTS} attempts")
-
-
-def write_library(out_dir, seed: int = DEFAULT_SEED, *, directions: int = 300,
-                  progress=None) -> Path:
-    """Generate the 36 shapes into out_dir/<set>/<name>.ply and write the
-    manifest (out_dir/manifest.json). Returns the manifest path."""
-    out_dir = Path(out_dir)
-    records = []
-    for shape_set in SET_NAMES:
-        folder = out_dir / shape_set
-        folder.mkdir(parents=True, exist_ok=True)
-        for index in range(SHAPES_PER_SET):
-            shape = generate_shape(shape_set, index, seed)
-            path = folder / f"{shape.name}.ply"
-            data = ply_bytes(shape.vertices, shape.faces,
-                             f"meteorot synthetic {shape_set} shape {shape.name} "
-                             f"(seed {seed}, units cm)")
-            path.write_bytes(data)
-            record = _shapes.describe_shape(path, shape_set=shape_set,
-                                               directions=directions, root=out_dir)
-            records.append(record)
-            if progress is not None:
-                progress(record)
-    manifest = _shapes.build_manifest(records, seed=seed, directions=directions,
-                                         descriptions=SET_DESCRIPTIONS)
-    path = out_dir / _shapes.MANIFEST_NAME
-    path.write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
-    return path
-

@@ -20,7 +20,10 @@ Statistics (all dimensionless except the volume):
   within 0.1 D) is, for at least 90 % of its area, within 10 deg of the
   facet's own normal;
 - asymmetry = mean over quasi-uniform flow directions of |M| / (|F| D)
-  (physics spec section 5), per interaction, with and without shadowing.
+  (physics spec section 5), per interaction, with and without shadowing;
+- windmill = the windmill asymmetry W (windmill.py: the rotation-averaged
+  spin-up about each principal axis in a perpendicular flow), keyed like the
+  asymmetry.
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from .. import resources
+from .windmill import WINDMILL_AZIMUTHS, windmill_asymmetries
 from meteorot_ros.physics.body import MESH_SUFFIXES, Body, MeshError, body_from_mesh, read_mesh, validate_mesh
 
 LIBRARY_SETS = ("fragments", "gravel", "clay")   # the shipped sets, in display order
@@ -273,12 +277,20 @@ def asymmetry(body: Body, interaction: str, shadowing: bool = True,
 
 
 def asymmetries(body: Body, directions: int | np.ndarray = ASYMMETRY_DIRECTIONS) -> dict:
-    """The four asymmetries keyed like ASYMMETRY_KEYS."""
+    """The four asymmetries keyed like ASYMMETRY_KEYS (one vectorised facet sum
+    per shadowing mode serves both interactions)."""
+    from meteorot_ros.physics.drag import INTERACTION_COLUMNS, tabulate
+    if np.ndim(directions) == 0:
+        directions = flow_directions(int(directions))
+    directions = np.asarray(directions, dtype=float).reshape(-1, 3)
     out = {}
-    for key in ASYMMETRY_KEYS:
-        interaction, mode = key.split("_")
-        out[key] = asymmetry(body, interaction, mode == "shadowed", directions)
-    return out
+    for mode in ("shadowed", "unshadowed"):
+        rows = tabulate(body.at_unit_size(), directions, mode == "shadowed")
+        for interaction, column in INTERACTION_COLUMNS.items():
+            force = np.linalg.norm(rows[:, column:column + 3], axis=1)
+            torque = np.linalg.norm(rows[:, column + 3:column + 6], axis=1)
+            out[f"{interaction}_{mode}"] = float(np.mean(torque / force))
+    return {key: out[key] for key in ASYMMETRY_KEYS}
 
 
 # --------------------------------------------------------------------------
@@ -300,6 +312,10 @@ def describe_shape(path, *, shape_set: str, directions: int = ASYMMETRY_DIRECTIO
     stats = shape_statistics(mesh)
     body = body_from_mesh(mesh, 1.0, name=path.stem, shape_set=shape_set, source=str(path))
     asym = asymmetries(body, directions)
+    windmill = {}
+    for mode in ("shadowed", "unshadowed"):
+        for interaction, value in windmill_asymmetries(body, mode == "shadowed").items():
+            windmill[f"{interaction}_{mode}"] = value
     relative = path.relative_to(root).as_posix() if root is not None else path.name
     return {
         "name": path.stem,
@@ -313,6 +329,7 @@ def describe_shape(path, *, shape_set: str, directions: int = ASYMMETRY_DIRECTIO
         "crease_index": _round(stats.crease_index, 4),
         "planar_fraction": _round(stats.planar_fraction, 4),
         "asymmetry": {k: _round(v, 4) for k, v in asym.items()},
+        "windmill": {k: _round(windmill[k], 4) for k in ASYMMETRY_KEYS},
         "sha256": file_sha256(path),
     }
 
@@ -320,10 +337,10 @@ def describe_shape(path, *, shape_set: str, directions: int = ASYMMETRY_DIRECTIO
 # declared character of each set: [min, max] of each statistic, checked by
 # the tests and by `meteorot shapes check` against every shipped shape
 SET_RANGES = {
-    "fragments": {"convexity": [0.96, 1.0], "crease_index": [4.0, 10.0],
-                  "planar_fraction": [0.35, 1.0]},
-    "gravel": {"convexity": [0.97, 1.0], "crease_index": [0.0, 1.0],
-               "planar_fraction": [0.0, 1.0]},
+    "fragments": {"convexity": [0.96, 1.0], "crease_index": [5.0, 10.0],
+                  "planar_fraction": [0.4, 1.0]},
+    "gravel": {"convexity": [0.955, 1.0], "crease_index": [0.3, 3.0],
+               "planar_fraction": [0.0, 0.4]},
     "clay": {"convexity": [0.80, 0.945], "crease_index": [0.5, 10.0],
              "planar_fraction": [0.0, 0.3]},
 }
@@ -347,6 +364,10 @@ def build_manifest(records, *, seed: int, directions: int, descriptions: dict) -
                       "directions": int(directions),
                       "direction_set": "Fibonacci sphere, body frame",
                       "minimum": ASYMMETRY_MIN},
+        "windmill": {"definition": "RMS over the principal axes k of the mean axial torque "
+                                   "/ I_k for flows perpendicular to axis k, in units of "
+                                   "rho u^2 / (rho_m D^2) (shape_library/windmill.py)",
+                     "azimuths": WINDMILL_AZIMUTHS},
         "statistics": {
             "b_over_a, c_over_a": "axis ratios of the equivalent (inertia) ellipsoid",
             "convexity": "volume / convex-hull volume",
@@ -374,6 +395,7 @@ class ShapeRecord:
     crease_index: float
     planar_fraction: float
     asymmetry: dict
+    windmill: dict
     sha256: str               # of the file: the shape's content hash
 
 
@@ -405,6 +427,7 @@ def read_manifest(directory=None) -> Manifest:
             c_over_a=float(r["c_over_a"]), convexity=float(r["convexity"]),
             crease_index=float(r["crease_index"]), planar_fraction=float(r["planar_fraction"]),
             asymmetry={k: float(v) for k, v in r["asymmetry"].items()},
+            windmill={k: float(v) for k, v in r["windmill"].items()},
             sha256=r["sha256"]) for r in data["shapes"])
         return Manifest(directory=root, seed=int(data["seed"]),
                         directions=int(data["asymmetry"]["directions"]),
@@ -459,8 +482,10 @@ def manifest_mismatches(manifest: Manifest, *, recompute: bool = False,
                 if fresh[key] != getattr(record, key):
                     problems.append(f"{record.file}: {key} {fresh[key]} != manifest "
                                     f"{getattr(record, key)}")
-            for key, value in fresh["asymmetry"].items():
-                if not math.isclose(value, record.asymmetry[key], rel_tol=1e-3, abs_tol=1e-6):
-                    problems.append(f"{record.file}: asymmetry {key} {value} != manifest "
-                                    f"{record.asymmetry[key]}")
+            for measure in ("asymmetry", "windmill"):
+                stored = getattr(record, measure)
+                for key, value in fresh[measure].items():
+                    if not math.isclose(value, stored[key], rel_tol=1e-3, abs_tol=1e-6):
+                        problems.append(f"{record.file}: {measure} {key} {value} != manifest "
+                                        f"{stored[key]}")
     return problems

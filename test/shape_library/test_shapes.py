@@ -13,6 +13,7 @@ import trimesh
 from meteorot_ros import resources
 from meteorot_ros.cli import shapes as shapes_cli
 from meteorot_ros.shape_library import generator as gen
+from meteorot_ros.shape_library import library
 from meteorot_ros.shape_library import sets as shapes
 from meteorot_ros.physics.body import MeshError, body_from_mesh, load_body, read_mesh, validate_mesh
 
@@ -114,22 +115,33 @@ def test_manifest_mismatch_is_detected(tmp_path, manifest):
 # -- the generator -----------------------------------------------------------
 
 def test_generator_reproduces_the_committed_files_byte_for_byte(manifest):
+    raw = json.loads((LIBRARY / shapes.MANIFEST_NAME).read_text())
+    irregularity = raw["irregularity"]["value"]
+    candidates = {r["name"]: r["candidate"] for r in raw["shapes"]}
     for name, index in (("fragments", 3), ("gravel", 7), ("clay", 10)):
-        shape = gen.generate_shape(name, index, manifest.seed)
-        again = gen.generate_shape(name, index, manifest.seed)
+        candidate = candidates[f"{name}_{index + 1:02d}"]
+        shape = gen.generate_shape(name, index, manifest.seed, irregularity, candidate)
+        again = gen.generate_shape(name, index, manifest.seed, irregularity, candidate)
         path = LIBRARY / name / f"{shape.name}.ply"
-        comment = (f"meteorot synthetic {name} shape {shape.name} "
-                   f"(seed {manifest.seed}, units cm)")
+        comment = library.shape_comment(shape, manifest.seed, irregularity, candidate)
         data = gen.ply_bytes(shape.vertices, shape.faces, comment)
         assert data == gen.ply_bytes(again.vertices, again.faces, comment)
         assert data == path.read_bytes(), path
+        # the selection's measure of the kept candidate is the manifest's
+        record = next(r for r in raw["shapes"] if r["name"] == shape.name)
+        assert library.selection_windmill(shape) == pytest.approx(
+            record["selection_windmill"], rel=1e-5)
     other = gen.generate_shape("gravel", 7, manifest.seed + 1)
     assert not np.array_equal(other.vertices, gen.generate_shape("gravel", 7, manifest.seed).vertices)
+    assert not np.array_equal(gen.generate_shape("gravel", 7, manifest.seed, candidate=1).vertices,
+                              gen.generate_shape("gravel", 7, manifest.seed).vertices)
 
 
 @pytest.mark.slow
 def test_whole_library_regenerates_byte_for_byte(tmp_path, manifest):
-    out = gen.write_library(tmp_path, manifest.seed)
+    raw = json.loads((LIBRARY / shapes.MANIFEST_NAME).read_text())
+    out = library.write_library(tmp_path, manifest.seed,
+                                irregularity=raw["irregularity"]["value"])
     assert out.read_bytes() == (LIBRARY / shapes.MANIFEST_NAME).read_bytes()
     for record in manifest.shapes:
         assert (tmp_path / record.file).read_bytes() == manifest.path(record).read_bytes()
@@ -138,6 +150,10 @@ def test_whole_library_regenerates_byte_for_byte(tmp_path, manifest):
 def test_generator_refuses_bad_arguments():
     with pytest.raises(ValueError, match="unknown shape set"):
         gen.generate_shape("basalt", 0)
+    with pytest.raises(ValueError, match="irregularity must be in"):
+        gen.generate_shape("gravel", 0, irregularity=-0.5)
+    with pytest.raises(ValueError, match="candidate must be"):
+        gen.generate_shape("gravel", 0, candidate=-1)
     with pytest.raises(ValueError, match="shape index"):
         gen.generate_shape("gravel", 12)
     with pytest.raises(ValueError, match="seed"):
@@ -173,12 +189,14 @@ def test_every_shape_lies_in_its_sets_declared_ranges(manifest):
 
 def test_declared_ranges_express_each_sets_character(manifest):
     ranges = {name: manifest.sets[name]["ranges"] for name in ("fragments", "gravel", "clay")}
-    assert ranges["gravel"]["convexity"][0] >= 0.97
+    assert ranges["gravel"]["convexity"][0] >= 0.955
     # clay is clearly less convex than any gravel or fragment
     assert ranges["clay"]["convexity"][1] < min(ranges["gravel"]["convexity"][0],
                                                 ranges["fragments"]["convexity"][0])
-    # fragments: sharp edges (gravel has none) between planar clusters (clay has few)
-    assert ranges["fragments"]["crease_index"][0] > 3.0 * ranges["gravel"]["crease_index"][1]
+    # fragments: sharp edges (gravel has only the rims of its flat spots) between
+    # planar faces (gravel has a few flat spots, clay fewer)
+    assert ranges["fragments"]["crease_index"][0] > 1.5 * ranges["gravel"]["crease_index"][1]
+    assert ranges["fragments"]["planar_fraction"][0] >= ranges["gravel"]["planar_fraction"][1]
     assert ranges["fragments"]["planar_fraction"][0] > ranges["clay"]["planar_fraction"][1]
     # measured, not only declared
     records = {name: manifest.records(name) for name in ranges}

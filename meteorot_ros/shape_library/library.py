@@ -1,0 +1,142 @@
+"""The shipped shape library: which generated candidates it keeps, and its files.
+
+The three sets must keep their character (generator.py) and yet spin alike:
+the paper finds the median spin frequencies of its three sets of scanned
+rocks within 30 % of each other in every configuration. A set of 12 shapes
+drawn at random does not do that by itself: the windmill asymmetry W
+(windmill.py), which predicts a shape's spin-up, spreads over a factor of
+ten within a set, so 12 draws give set medians that differ by a factor of
+two by chance alone, and the sets' own geometry shifts them further.
+
+So every shape slot (its target axis ratios and volume) is generated as
+`CANDIDATES` candidates, and the library keeps, per set, the candidates whose
+W best match the same 12 quantiles of the pooled candidate distribution
+(an assignment of quantiles to slots that minimises the total |log W -
+log target|, then in each slot the nearest candidate). The sets then have
+nearly the same distribution of W by construction, and whether that makes
+them spin alike is measured by the study, not assumed (README, "Shape
+library"). The selection uses W without self-shadowing (pure numpy facet
+sums, no ray casting, so the choice is reproducible bit for bit on any
+machine); the manifest reports W with and without it.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from meteorot_ros.physics.body import body_from_mesh
+
+from . import generator
+from . import sets as _shapes
+from .meshes import ply_bytes
+from .windmill import windmill_asymmetries
+
+CANDIDATES = 4                 # candidates generated per shape slot
+SELECTION_AZIMUTHS = 72       # the W grid of the selection (the manifest's)
+SELECTION_INTERACTION = "diffuse"
+
+
+def selection_windmill(shape: generator.GeneratedShape) -> float:
+    """W of a generated shape as the selection sees it (diffuse, unshadowed)."""
+    body = body_from_mesh(shape.trimesh(), 1.0, name=shape.name, shape_set=shape.shape_set)
+    return windmill_asymmetries(body, shadowing=False,
+                                azimuths=SELECTION_AZIMUTHS)[SELECTION_INTERACTION]
+
+
+def select(windmills: dict[str, np.ndarray], level: float = 1.0) -> dict[str, list[int]]:
+    """{set: (slots, candidates) W} -> {set: chosen candidate per slot}.
+
+    The 12 targets are the pooled candidates' log-W quantiles at (j + 0.5) / 12,
+    times `level` (the library's calibrated windmill level, generator.WINDMILL_LEVEL);
+    per set, slots are assigned to targets by `linear_sum_assignment` on the
+    cost min over candidates |log W - log target|, then each slot keeps its
+    candidate nearest its target (ties: the lower candidate index).
+    """
+    logs = {name: np.log(np.asarray(values, dtype=float)) for name, values in windmills.items()}
+    pooled = np.sort(np.concatenate([v.ravel() for v in logs.values()]))
+    slots = next(iter(logs.values())).shape[0]
+    if not (np.isfinite(level) and level > 0.0):
+        raise ValueError(f"windmill level must be positive and finite, got {level!r}")
+    targets = np.quantile(pooled, (np.arange(slots) + 0.5) / slots) + np.log(level)
+    chosen = {}
+    for name, values in logs.items():
+        distance = np.abs(values[:, None, :] - targets[None, :, None])   # slot, target, cand
+        rows, columns = linear_sum_assignment(distance.min(axis=2))
+        target_of = dict(zip(rows.tolist(), columns.tolist()))
+        chosen[name] = [int(np.argmin(distance[slot, target_of[slot]]))
+                        for slot in range(slots)]
+    return chosen
+
+
+def plan(seed: int = generator.DEFAULT_SEED,
+         irregularity: float = generator.LIBRARY_IRREGULARITY,
+         level: float = generator.WINDMILL_LEVEL, progress=None):
+    """Generate every candidate; returns ({set: chosen candidate per slot},
+    {set: (slots, candidates) selection W})."""
+    windmills = {}
+    for name in generator.SET_NAMES:
+        values = np.empty((generator.SHAPES_PER_SET, CANDIDATES))
+        for index in range(generator.SHAPES_PER_SET):
+            for candidate in range(CANDIDATES):
+                shape = generator.generate_shape(name, index, seed, irregularity, candidate)
+                values[index, candidate] = selection_windmill(shape)
+                if progress is not None:
+                    progress(name, index, candidate)
+        windmills[name] = values
+    return select(windmills, level), windmills
+
+
+def shape_comment(shape: generator.GeneratedShape, seed: int, irregularity: float,
+                  candidate: int) -> str:
+    """The comment line of a library PLY file (part of its bytes)."""
+    return (f"meteorot synthetic {shape.shape_set} shape {shape.name} "
+            f"(generator {generator.GENERATOR_VERSION}, seed {seed}, irregularity "
+            f"{irregularity:g}, candidate {candidate}, units cm)")
+
+
+def write_library(out_dir, seed: int = generator.DEFAULT_SEED, *,
+                  directions: int = _shapes.ASYMMETRY_DIRECTIONS,
+                  irregularity: float = generator.LIBRARY_IRREGULARITY,
+                  level: float = generator.WINDMILL_LEVEL,
+                  choice: dict | None = None, progress=None) -> Path:
+    """Generate the 36 shapes into out_dir/<set>/<name>.ply and write the
+    manifest (out_dir/manifest.json). `choice` ({set: candidate per slot})
+    skips the selection (it is recorded in the manifest). Returns the
+    manifest path."""
+    out_dir = Path(out_dir)
+    irregularity = generator.check_irregularity(irregularity)
+    selection = None
+    if choice is None:
+        choice, selection = plan(seed, irregularity, level)
+    records = []
+    for shape_set in generator.SET_NAMES:
+        folder = out_dir / shape_set
+        folder.mkdir(parents=True, exist_ok=True)
+        for index in range(generator.SHAPES_PER_SET):
+            candidate = int(choice[shape_set][index])
+            shape = generator.generate_shape(shape_set, index, seed, irregularity, candidate)
+            path = folder / f"{shape.name}.ply"
+            path.write_bytes(ply_bytes(shape.vertices, shape.faces,
+                                       shape_comment(shape, seed, irregularity, candidate)))
+            record = _shapes.describe_shape(path, shape_set=shape_set,
+                                            directions=directions, root=out_dir)
+            record["candidate"] = candidate
+            if selection is not None:
+                record["selection_windmill"] = float(f"{selection[shape_set][index, candidate]:.6g}")
+            records.append(record)
+            if progress is not None:
+                progress(record)
+    manifest = _shapes.build_manifest(records, seed=seed, directions=directions,
+                                      descriptions=generator.SET_DESCRIPTIONS)
+    manifest["generator_version"] = generator.GENERATOR_VERSION
+    manifest["irregularity"] = {"value": irregularity, "windmill_level": float(level),
+                                "calibration": generator.IRREGULARITY_CALIBRATION}
+    manifest["selection"] = {"candidates": CANDIDATES, "interaction": SELECTION_INTERACTION,
+                             "shadowing": False, "azimuths": SELECTION_AZIMUTHS}
+    path = out_dir / _shapes.MANIFEST_NAME
+    path.write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
+    return path
