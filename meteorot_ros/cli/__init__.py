@@ -21,6 +21,7 @@ SUBCOMMAND_MODULES = (
     "bench",
     "campaign",
     "report",
+    "paper",
     "shapes",
     "tables",
     "run",
