@@ -181,15 +181,21 @@ def test_radial_sphere_matches_1d_quadrature(radius):
     assert final.final_z == pytest.approx(25 * ENCKE.radius, rel=1e-9)
 
 
-def test_splitting_flight_is_close_to_dop853(rock):
-    """Flights are chaotic (DOP853 at rtol 1e-6 and 1e-7 differ by up to 4 % in
-    v_ej on library shapes): a loose check; the population test is bench_kernels."""
+def test_splitting_flights_are_close_to_dop853(rock):
+    """Flights are chaotic (one flight's f moves by a factor 2 between DOP853 at
+    rtol 1e-6 and 1e-7 on library shapes), so this compares 8 paired attitudes
+    loosely; the population test is bench_kernels."""
     gas = gas_model("M2002-050")
-    attitude = random_attitude(np.random.default_rng(3))
-    ref = eject(rock, ENCKE, gas, "diffuse", Release(1.0), attitude)
-    new = eject(rock, ENCKE, gas, "diffuse", Release(1.0), attitude, settings=SPLIT)
-    assert new.ejection_velocity == pytest.approx(ref.ejection_velocity, rel=0.05)
-    assert abs(math.log10(new.spin_frequency / ref.spin_frequency)) < 0.3
+    rng = np.random.default_rng(3)
+    speeds, spins = [], []
+    for _ in range(8):
+        attitude = random_attitude(rng)
+        ref = eject(rock, ENCKE, gas, "diffuse", Release(1.0), attitude)
+        new = eject(rock, ENCKE, gas, "diffuse", Release(1.0), attitude, settings=SPLIT)
+        speeds.append(new.ejection_velocity / ref.ejection_velocity)
+        spins.append(math.log10(new.spin_frequency / ref.spin_frequency))
+    assert abs(np.mean(speeds) - 1.0) < 0.02 and max(abs(np.array(speeds) - 1.0)) < 0.05
+    assert abs(np.mean(spins)) < 0.2, spins
 
 
 def test_default_method_is_dop853_and_settings_are_checked():
