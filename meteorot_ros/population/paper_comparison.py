@@ -131,7 +131,14 @@ def tumbling(frame: pd.DataFrame, records: dict, n_bootstrap: int = 1000, seed: 
             continue
         rho, p = spearmanr(x, values)
         drivers[name] = (float(rho), float(p))
+    ca = np.array([records[s]["c_over_a"] for s in frame["shape_name"]], dtype=float)
+    terciles = np.quantile(ca, [1 / 3, 2 / 3])
+    bins = np.digitize(ca, terciles)
+    by_ca = [(float(ca[bins == k].min()), float(ca[bins == k].max()),
+              float(np.median(values[bins == k])), int((bins == k).sum()))
+             for k in range(3) if np.any(bins == k)]
     out = {"median": float(np.median(values)), "median_err": float(np.std(boot, ddof=1)),
+           "by_c_over_a": by_ca,
            "paper": PAPER_TUMBLING_MEDIAN, "n": int(len(values)),
            "per_set": frame.groupby("shape_set")["tumbling_angle"].median().to_dict(),
            "drivers": drivers}
@@ -249,6 +256,9 @@ def markdown(result: dict) -> str:
               "shape's property):", ""]
     for name, (rho, p) in t["drivers"].items():
         lines.append(f"- {name}: {rho:+.2f} (p = {p:.1g})")
+    lines += ["", "Median tumbling by the shape's c/a (terciles of the meteoroids): " + "; ".join(
+        f"c/a {lo:.2f}-{hi:.2f}: {med:.1f} deg ({n})" for lo, hi, med, n in t["by_c_over_a"])
+        + "."]
     if "shadowing" in t:
         s = t["shadowing"]
         lines += ["", f"Self-shadowing, paired over {s['n']} meteoroids rerun without it: median "

@@ -87,6 +87,8 @@ def test_manifest_asymmetries_recompute_from_the_files(manifest):
                                       root=manifest.directory)
         for key, value in fresh["asymmetry"].items():
             assert value == pytest.approx(record.asymmetry[key], rel=1e-3), (record.file, key)
+        for key, value in fresh["windmill"].items():
+            assert value == pytest.approx(record.windmill[key], rel=1e-3), (record.file, key)
 
 
 def test_manifest_mismatch_is_detected(tmp_path, manifest):
