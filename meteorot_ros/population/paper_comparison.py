@@ -68,10 +68,11 @@ def set_ratios(frame: pd.DataFrame, n_bootstrap: int = 1000, seed: int = 0) -> d
             for name in point.index}
 
 
-def shape_ratios(frame: pd.DataFrame, windmill: dict) -> dict:
+def shape_ratios(frame: pd.DataFrame, windmill: dict, others: dict | None = None) -> dict:
     """Per shape the pooled median f / f_cfg per interaction, and the Spearman
     rank correlation of that with the shape's windmill asymmetry (same
-    interaction, shadowed) over the 36 shapes."""
+    interaction, shadowed) over the 36 shapes; `others` ({name: {shape:
+    value}}) adds the same correlation for other shape properties."""
     frame = _ratios(ejected(frame))
     out = {}
     for interaction, group in frame.groupby("interaction"):
@@ -80,14 +81,19 @@ def shape_ratios(frame: pd.DataFrame, windmill: dict) -> dict:
         rho, p = spearmanr(w, medians.to_numpy())
         out[interaction] = {"spearman": float(rho), "p_value": float(p),
                             "shapes": {name: (float(medians[name]), float(wv))
-                                       for name, wv in zip(medians.index, w)}}
+                                       for name, wv in zip(medians.index, w)},
+                            "others": {}}
+        for label, values in (others or {}).items():
+            x = np.array([values[name] for name in medians.index], dtype=float)
+            rho, p = spearmanr(x, medians.to_numpy())
+            out[interaction]["others"][label] = (float(rho), float(p))
     return out
 
 
 def row_comparison(summaries) -> list[dict]:
     """Our M2002-050 diffuse row beside the paper's, with the ratios."""
     rows = []
-    for s in summaries:
+    for s in sorted(summaries, key=lambda s: s.size):
         if (s.gas_model, s.interaction) != ("M2002-050", "diffuse"):
             continue
         paper = PAPER_M2002_050_DIFFUSE.get(round(s.size, 6))
@@ -186,7 +192,13 @@ def compare(folders, *, unshadowed=None, shapes_dir=None) -> dict:
         "sets": set_ratios(frame, n_bootstrap, seed),
         "delta_f": [(s.gas_model, s.interaction, s.size, s.delta_f, s.delta_f_err)
                     for s in summaries],
-        "shapes": shape_ratios(frame, {r.name: r.windmill for r in manifest.shapes}),
+        "shapes": shape_ratios(
+            frame, {r.name: r.windmill for r in manifest.shapes},
+            {"|M| / (|F| D), diffuse": {r.name: r.asymmetry["diffuse_shadowed"]
+                                        for r in manifest.shapes},
+             "b/a": {r.name: r.b_over_a for r in manifest.shapes},
+             "c/a": {r.name: r.c_over_a for r in manifest.shapes},
+             "convexity": {r.name: r.convexity for r in manifest.shapes}}),
         "bounds": bounds(summaries),
         "tumbling": tumbling(frame, records, n_bootstrap, seed, off),
     }
@@ -239,7 +251,8 @@ def markdown(result: dict) -> str:
         lines.append(f"- {interaction}: Spearman rank correlation of each shape's windmill "
                      f"asymmetry W ({interaction}, shadowed) with its pooled median f / f_cfg "
                      f"over {len(data['shapes'])} shapes: {data['spearman']:.2f} "
-                     f"(p = {data['p_value']:.1g})")
+                     f"(p = {data['p_value']:.1g}); other properties: " + ", ".join(
+                         f"{label} {rho:+.2f}" for label, (rho, _p) in data["others"].items()))
     b = result["bounds"]
     lines += ["", "## 2 sigma bounds", "",
               f"- lower bound / median f: ours {b['low'][0]:.3f}-{b['low'][1]:.3f}, the paper "
@@ -255,7 +268,8 @@ def markdown(result: dict) -> str:
               "What drives it (Spearman correlation of each meteoroid's tumbling with its "
               "shape's property):", ""]
     for name, (rho, p) in t["drivers"].items():
-        lines.append(f"- {name}: {rho:+.2f} (p = {p:.1g})")
+        lines.append(f"- {name}: {rho:+.2f} (p = {p:.1g})" if p > 0 else
+                     f"- {name}: {rho:+.2f} (p < 1e-300)")
     lines += ["", "Median tumbling by the shape's c/a (terciles of the meteoroids): " + "; ".join(
         f"c/a {lo:.2f}-{hi:.2f}: {med:.1f} deg ({n})" for lo, hi, med, n in t["by_c_over_a"])
         + "."]
