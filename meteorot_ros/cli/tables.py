@@ -5,8 +5,9 @@
 Builds, from the current code, the table of every shape of the library
 (shapes/, with shadowing, the default resolution; one table serves every
 size) into DIR (default: the source tree's tables/), removes every other
-table file there (other code, shapes or versions), and writes DIR/manifest.json (file, shape, sha256, the code
-digest and library versions). `meteorot run` and campaigns find these files
+table file there (other code, shapes or versions), and writes
+DIR/manifest.json (file, shape, sha256, the code digest and library
+versions). `meteorot run` and campaigns find these files
 before their cache (physics/drag.py: the file name is the table's whole key),
 and test/physics/test_shipped_tables.py rebuilds the cheapest ones and
 compares them byte for byte.
@@ -18,7 +19,6 @@ import hashlib
 import json
 import time
 from pathlib import Path
-
 
 
 def register(subparsers):

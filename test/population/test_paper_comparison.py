@@ -86,3 +86,10 @@ def test_tumbling_drivers_and_the_paired_shadowing_shift():
     assert result["shadowing"]["mean_difference"] == pytest.approx(1.5)
     assert np.isnan(result["drivers"]["c_over_a"][0])        # a constant drives nothing
     assert result["drivers"]["b_over_a"][0] < 0.0            # shape 04 tumbles most here
+
+
+def test_cli_refuses_a_folder_that_is_no_campaign(tmp_path, capsys):
+    from meteorot_ros.cli import main
+    assert main(["paper", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"meteorot paper: error: {tmp_path}: not a campaign folder (no campaign.json)"]
