@@ -263,33 +263,36 @@ def flow_directions(count: int = ASYMMETRY_DIRECTIONS) -> np.ndarray:
     return fibonacci_directions(count)
 
 
+def _mean_torque_ratios(body: Body, directions, shadowing: bool) -> dict[str, float]:
+    """{interaction: mean |M| / (|F| D)} from one vectorised facet sum."""
+    from meteorot_ros.physics.drag import INTERACTION_COLUMNS, tabulate
+    if np.ndim(directions) == 0:
+        directions = flow_directions(int(directions))
+    directions = np.asarray(directions, dtype=float).reshape(-1, 3)
+    rows = tabulate(body.at_unit_size(), directions, shadowing)
+    out = {}
+    for interaction, column in INTERACTION_COLUMNS.items():
+        force = np.linalg.norm(rows[:, column:column + 3], axis=1)
+        torque = np.linalg.norm(rows[:, column + 3:column + 6], axis=1)
+        out[interaction] = float(np.mean(torque / force))
+    return out
+
+
 def asymmetry(body: Body, interaction: str, shadowing: bool = True,
               directions: int | np.ndarray = ASYMMETRY_DIRECTIONS) -> float:
     """Mean over flow directions of |M| / (|F| D), with the core's facet sum."""
-    from meteorot_ros.physics.drag import facet_sum
-    if np.ndim(directions) == 0:
-        directions = flow_directions(int(directions))
-    ratios = []
-    for d in np.asarray(directions, dtype=float):
-        force, torque = facet_sum(body, d, interaction, shadowing)
-        ratios.append(np.linalg.norm(torque) / (np.linalg.norm(force) * body.size))
-    return float(np.mean(ratios))
+    from meteorot_ros.physics.drag import check_interaction
+    return _mean_torque_ratios(body, directions, shadowing)[check_interaction(interaction)]
 
 
 def asymmetries(body: Body, directions: int | np.ndarray = ASYMMETRY_DIRECTIONS) -> dict:
     """The four asymmetries keyed like ASYMMETRY_KEYS (one vectorised facet sum
     per shadowing mode serves both interactions)."""
-    from meteorot_ros.physics.drag import INTERACTION_COLUMNS, tabulate
-    if np.ndim(directions) == 0:
-        directions = flow_directions(int(directions))
-    directions = np.asarray(directions, dtype=float).reshape(-1, 3)
     out = {}
     for mode in ("shadowed", "unshadowed"):
-        rows = tabulate(body.at_unit_size(), directions, mode == "shadowed")
-        for interaction, column in INTERACTION_COLUMNS.items():
-            force = np.linalg.norm(rows[:, column:column + 3], axis=1)
-            torque = np.linalg.norm(rows[:, column + 3:column + 6], axis=1)
-            out[f"{interaction}_{mode}"] = float(np.mean(torque / force))
+        for interaction, value in _mean_torque_ratios(body, directions,
+                                                      mode == "shadowed").items():
+            out[f"{interaction}_{mode}"] = value
     return {key: out[key] for key in ASYMMETRY_KEYS}
 
 
