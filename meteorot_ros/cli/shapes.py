@@ -86,8 +86,8 @@ def _generate(args) -> int:
 
     irregularity = (shape_generator.LIBRARY_IRREGULARITY if args.irregularity is None
                     else args.irregularity)
-    print(f"choosing {library.CANDIDATES} candidates per shape by windmill asymmetry ...",
-          flush=True)
+    print(f"choosing {library.CANDIDATES} candidates per shape by windmill asymmetry "
+          "(then a standard spin-up run of each kept shape) ...", flush=True)
     manifest = library.write_library(out, seed, directions=directions,
                                      irregularity=irregularity, progress=progress)
     print(f"wrote {manifest}")
@@ -101,14 +101,18 @@ def _render(args) -> int:
     directory = shapes_argument(args)
     sets = shapes.load_bodies(directory, 1.0)
     out = args.out if args.out is not None else directory / shapes.CONTACT_SHEET_NAME
-    labels = None
+    labels, title = None, ""
     if (directory / shapes.MANIFEST_NAME).is_file():
-        labels = {r.name: f"W {r.windmill['diffuse_shadowed']:.4f}"
-                  for r in shapes.read_manifest(directory).shapes}
-    contact_sheet.render_contact_sheet(
-        sets, out, labels=labels,
-        title="" if labels is None else "windmill asymmetry W (diffuse, shadowed; "
-                                        "shape_library/windmill.py) under each name")
+        records = shapes.read_manifest(directory).shapes
+        labels = {r.name: (f"W {r.windmill['diffuse_shadowed']:.4f}" if r.standard_spin is None
+                           else f"S {r.standard_spin:.3f} Hz  W {r.windmill['diffuse_shadowed']:.3f}")
+                  for r in records}
+        title = ("under each name: standard spin S (10 cm, M2002-050 diffuse; "
+                 "shape_library/standard_spin.py) and windmill asymmetry W (diffuse, shadowed)"
+                 if any(r.standard_spin is not None for r in records) else
+                 "windmill asymmetry W (diffuse, shadowed; shape_library/windmill.py) "
+                 "under each name")
+    contact_sheet.render_contact_sheet(sets, out, labels=labels, title=title)
     print(f"wrote {out}")
     return 0
 

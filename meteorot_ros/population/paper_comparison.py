@@ -194,7 +194,9 @@ def compare(folders, *, unshadowed=None, shapes_dir=None) -> dict:
                     for s in summaries],
         "shapes": shape_ratios(
             frame, {r.name: r.windmill for r in manifest.shapes},
-            {"|M| / (|F| D), diffuse": {r.name: r.asymmetry["diffuse_shadowed"]
+            {**({"standard spin S": {r.name: r.standard_spin for r in manifest.shapes}}
+                if all(r.standard_spin is not None for r in manifest.shapes) else {}),
+             "|M| / (|F| D), diffuse": {r.name: r.asymmetry["diffuse_shadowed"]
                                         for r in manifest.shapes},
              "b/a": {r.name: r.b_over_a for r in manifest.shapes},
              "c/a": {r.name: r.c_over_a for r in manifest.shapes},
@@ -246,7 +248,7 @@ def markdown(result: dict) -> str:
               "| gas model | interaction | D | Delta f [%] |", "|---|---|---|---|"]
     for gas, interaction, size, value, error in result["delta_f"]:
         lines.append(f"| {gas} | {interaction} | {_size(size)} | {value:.0f} +- {error:.0f} |")
-    lines += ["", "## Windmill asymmetry against spin", ""]
+    lines += ["", "## What predicts a shape's spin", ""]
     for interaction, data in sorted(result["shapes"].items()):
         lines.append(f"- {interaction}: Spearman rank correlation of each shape's windmill "
                      f"asymmetry W ({interaction}, shadowed) with its pooled median f / f_cfg "

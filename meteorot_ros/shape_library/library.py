@@ -33,6 +33,7 @@ from meteorot_ros.physics.body import body_from_mesh
 from . import generator
 from . import sets as _shapes
 from .meshes import ply_bytes
+from .standard_spin import standard_spin
 from .windmill import windmill_asymmetries
 
 CANDIDATES = 4                 # candidates generated per shape slot
@@ -45,6 +46,14 @@ def selection_windmill(shape: generator.GeneratedShape) -> float:
     body = body_from_mesh(shape.trimesh(), 1.0, name=shape.name, shape_set=shape.shape_set)
     return windmill_asymmetries(body, shadowing=False,
                                 azimuths=SELECTION_AZIMUTHS)[SELECTION_INTERACTION]
+
+
+def shape_standard_spin(shape: generator.GeneratedShape) -> float:
+    """The standard spin frequency S [Hz] of a generated shape (standard_spin.py),
+    recorded per kept shape: a measured predictor of its spin, not (yet) the
+    selection's measure (README, "Shape library")."""
+    body = body_from_mesh(shape.trimesh(), 1.0, name=shape.name, shape_set=shape.shape_set)
+    return standard_spin(body)
 
 
 def select(windmills: dict[str, np.ndarray], level: float = 1.0) -> dict[str, list[int]]:
@@ -127,6 +136,7 @@ def write_library(out_dir, seed: int = generator.DEFAULT_SEED, *,
             record["candidate"] = candidate
             if selection is not None:
                 record["selection_windmill"] = float(f"{selection[shape_set][index, candidate]:.6g}")
+            record["standard_spin"] = float(f"{shape_standard_spin(shape):.6g}")
             records.append(record)
             if progress is not None:
                 progress(record)

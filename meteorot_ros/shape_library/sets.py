@@ -39,6 +39,7 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from .. import resources
+from .standard_spin import STANDARD_SPIN_DEFINITION
 from .windmill import WINDMILL_AZIMUTHS, windmill_asymmetries
 from meteorot_ros.physics.body import MESH_SUFFIXES, Body, MeshError, body_from_mesh, read_mesh, validate_mesh
 
@@ -371,6 +372,7 @@ def build_manifest(records, *, seed: int, directions: int, descriptions: dict) -
                                    "/ I_k for flows perpendicular to axis k, in units of "
                                    "rho u^2 / (rho_m D^2) (shape_library/windmill.py)",
                      "azimuths": WINDMILL_AZIMUTHS},
+        "standard_spin": {"definition": STANDARD_SPIN_DEFINITION},
         "statistics": {
             "b_over_a, c_over_a": "axis ratios of the equivalent (inertia) ellipsoid",
             "convexity": "volume / convex-hull volume",
@@ -400,6 +402,7 @@ class ShapeRecord:
     asymmetry: dict
     windmill: dict
     sha256: str               # of the file: the shape's content hash
+    standard_spin: float | None = None   # [Hz] (standard_spin.py); library shapes only
 
 
 @dataclass(frozen=True)
@@ -431,7 +434,9 @@ def read_manifest(directory=None) -> Manifest:
             crease_index=float(r["crease_index"]), planar_fraction=float(r["planar_fraction"]),
             asymmetry={k: float(v) for k, v in r["asymmetry"].items()},
             windmill={k: float(v) for k, v in r["windmill"].items()},
-            sha256=r["sha256"]) for r in data["shapes"])
+            sha256=r["sha256"],
+            standard_spin=(float(r["standard_spin"]) if "standard_spin" in r else None))
+            for r in data["shapes"])
         return Manifest(directory=root, seed=int(data["seed"]),
                         directions=int(data["asymmetry"]["directions"]),
                         sets=dict(data["sets"]), shapes=records)

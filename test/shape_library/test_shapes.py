@@ -133,6 +133,10 @@ def test_generator_reproduces_the_committed_files_byte_for_byte(manifest):
         record = next(r for r in raw["shapes"] if r["name"] == shape.name)
         assert library.selection_windmill(shape) == pytest.approx(
             record["selection_windmill"], rel=1e-5)
+        if name == "gravel":
+            # and its standard spin (one shape: a standard run is 96 flights, ~4 s)
+            assert library.shape_standard_spin(shape) == pytest.approx(
+                record["standard_spin"], rel=1e-5)
     other = gen.generate_shape("gravel", 7, manifest.seed + 1)
     assert not np.array_equal(other.vertices, gen.generate_shape("gravel", 7, manifest.seed).vertices)
     assert not np.array_equal(gen.generate_shape("gravel", 7, manifest.seed, candidate=1).vertices,

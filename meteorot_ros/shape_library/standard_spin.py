@@ -1,0 +1,103 @@
+"""The standard spin-up run: how fast a shape spins when the gas lifts it.
+
+The windmill asymmetry W (windmill.py), on which the library's candidates
+are selected, is a rotation average: it misses the pendulum-like spin-up
+from rest that flat and elongated shapes get more of. This module measures
+the quantity itself in one standard configuration, the **standard spin S**:
+the median final spin frequency of the shape over `STANDARD_ATTITUDES` fixed
+release attitudes (the same for every shape), each a full ejection by the
+core's `ejection.eject` from the surface to 25 Rc, with
+
+    D = 10 cm (the cheapest size, about 0.04 core-s per flight),
+    density 1600 kg m^-3, 2P/Encke, gas model M2002-050, diffuse reflection,
+    release at r = 0.365 AU (the median release distance of the paper's
+    release measure, true anomaly weighted by the gas production),
+    no self-shadowing (the table is pure numpy facet sums, no ray casting).
+
+Measured on the shipped library (the reference study, kernel 3): S ranks
+the 36 shapes' pooled median f / f_cfg with Spearman 0.78 (R^2 0.74 of the
+logs), against 0.55 for W; per size, R^2 0.77 at 10 cm and 0.63 at 1 cm.
+Selecting the library on S instead of W was tried and measured worse
+(docs/shape_selection_experiment.md: the S-selected sets agree at 10 cm
+diffuse, the standard run's own conditions, and drift apart under specular
+reflection and at 1 cm), so S is recorded for every shape in the manifest
+and on the contact sheet, not selected on.
+
+The run is deterministic: fixed attitudes, a fixed release and DOP853 with
+fixed-order arithmetic give the same number on the same build; a flight is
+chaotic, so a different compiler or CPU may change a few flights in the
+last bits, which moves the median far less than its sampling error.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from meteorot_ros.physics.body import Body
+
+STANDARD_SIZE = 0.1             # D [m]
+STANDARD_DENSITY = 1600.0       # [kg m^-3]
+STANDARD_GAS_MODEL = "M2002-050"
+STANDARD_INTERACTION = "diffuse"
+STANDARD_RELEASE_AU = 0.365
+STANDARD_ATTITUDES = 96
+STANDARD_SEED = 20141
+
+STANDARD_SPIN_DEFINITION = (
+    "median spin frequency [Hz] over fixed release attitudes of one standard ejection "
+    "(10 cm, M2002-050, diffuse, 0.365 AU, no self-shadowing; "
+    "shape_library/standard_spin.py): a measured predictor of the shape's spin, "
+    "recorded, not selected on")
+
+
+def standard_attitudes(count: int = STANDARD_ATTITUDES, seed: int = STANDARD_SEED) -> np.ndarray:
+    """(count, 4) release attitudes (x, y, z, w), uniform on SO(3), the same for every shape."""
+    from meteorot_ros.physics.ejection import random_attitude
+    if not (isinstance(count, (int, np.integer)) and count >= 1):
+        raise ValueError(f"attitude count must be a positive integer, got {count!r}")
+    rng = np.random.default_rng(int(seed))
+    return np.array([random_attitude(rng) for _ in range(int(count))])
+
+
+def standard_spin_frequencies(body: Body, attitudes: np.ndarray | None = None) -> np.ndarray:
+    """Final spin frequencies [Hz] of the standard run, one per attitude (NaN if not ejected)."""
+    from meteorot_ros.physics.body import _sized_body
+    from meteorot_ros.physics.comet import ENCKE
+    from meteorot_ros.physics.drag import DirectionTable
+    from meteorot_ros.physics.ejection import Release, eject
+    from meteorot_ros.physics.gas import gas_model
+    from meteorot_ros.physics.final_state import Outcome
+
+    if attitudes is None:
+        attitudes = standard_attitudes()
+    if body.unit_vertices is None:
+        raise ValueError(f"body {body.name!r} has no unit-size geometry (not built by "
+                         "body_from_mesh)")
+    sized = _sized_body(body.unit_vertices, body.faces, STANDARD_SIZE, STANDARD_DENSITY,
+                        name=body.name, shape_set=body.shape_set, source=body.source,
+                        content_hash=body.content_hash)
+    table = DirectionTable.build(sized, shadowing=False)
+    gas = gas_model(STANDARD_GAS_MODEL)
+    release = Release(STANDARD_RELEASE_AU)
+    out = np.empty(len(attitudes))
+    for i, attitude in enumerate(attitudes):
+        state = eject(sized, ENCKE, gas, STANDARD_INTERACTION, release, attitude,
+                      shadowing=False, table=table)
+        out[i] = state.spin_frequency if state.outcome == Outcome.EJECTED.value else math.nan
+    return out
+
+
+def standard_spin(body: Body, attitudes: np.ndarray | None = None) -> float:
+    """The shape's standard spin frequency [Hz]: the median over the standard attitudes.
+
+    Raises if any flight of the standard run fails to leave the nucleus (a
+    10 cm body at 0.365 AU always lifts off; a failure means a broken shape).
+    """
+    frequencies = standard_spin_frequencies(body, attitudes)
+    if not np.all(np.isfinite(frequencies)):
+        bad = int(np.sum(~np.isfinite(frequencies)))
+        raise RuntimeError(f"standard spin-up run of {body.name!r}: {bad} of "
+                           f"{len(frequencies)} flights were not ejected")
+    return float(np.median(frequencies))
