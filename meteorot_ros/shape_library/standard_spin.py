@@ -15,8 +15,9 @@ core's `ejection.eject` from the surface to 25 Rc, with
     no self-shadowing (the table is pure numpy facet sums, no ray casting).
 
 Measured on the shipped library (the reference study, kernel 3): S ranks
-the 36 shapes' pooled median f / f_cfg with Spearman 0.78 (R^2 0.74 of the
-logs), against 0.55 for W; per size, R^2 0.77 at 10 cm and 0.63 at 1 cm.
+the 36 shapes' pooled median f / f_cfg with Spearman 0.79 (diffuse) and
+0.70 (specular), against 0.55 and 0.54 for W; R^2 of the logs 0.77 at
+10 cm and 0.63 at 1 cm.
 Selecting the library on S instead of W was tried and measured worse
 (docs/shape_selection_experiment.md: the S-selected sets agree at 10 cm
 diffuse, the standard run's own conditions, and drift apart under specular
