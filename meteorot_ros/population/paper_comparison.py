@@ -56,16 +56,32 @@ def _ratios(frame: pd.DataFrame, rng=None) -> pd.DataFrame:
 
 
 def set_ratios(frame: pd.DataFrame, n_bootstrap: int = 1000, seed: int = 0) -> dict:
-    """{set: (pooled median of f / f_cfg, bootstrap error, count)}."""
+    """{set: (pooled median of f / f_cfg, bootstrap error, count)}.
+
+    Each resample draws every configuration's meteoroids with replacement
+    (configurations in sorted order, one `rng.integers` call each, the same
+    draws as resampling `_ratios`), on numpy arrays: 1000 resamples of 6,000
+    meteoroids take seconds."""
     frame = ejected(frame)
-    point = _ratios(frame).groupby("shape_set")["ratio"].median()
+    groups = [(g["spin_frequency"].to_numpy(dtype=float), g["shape_set"].to_numpy())
+              for _, g in frame.groupby("cfg", sort=True)]
+    names = sorted(frame["shape_set"].unique())
+
+    def medians(pairs):
+        ratios = np.concatenate([f / np.median(f) for f, _ in pairs])
+        sets = np.concatenate([s for _, s in pairs])
+        return [float(np.median(ratios[sets == name])) for name in names]
+
+    point = medians(groups)
     rng = np.random.default_rng(seed)
-    draws = [_ratios(frame, rng).groupby("shape_set")["ratio"].median()
-             for _ in range(n_bootstrap)]
-    draws = pd.DataFrame(draws)
+    draws = []
+    for _ in range(n_bootstrap):
+        picks = [rng.integers(0, len(f), len(f)) for f, _ in groups]
+        draws.append(medians([(f[i], s[i]) for (f, s), i in zip(groups, picks)]))
+    draws = np.array(draws).reshape(-1, len(names))
     counts = frame.groupby("shape_set").size()
-    return {name: (float(point[name]), float(draws[name].std(ddof=1)), int(counts[name]))
-            for name in point.index}
+    return {name: (point[k], float(np.std(draws[:, k], ddof=1)), int(counts[name]))
+            for k, name in enumerate(names)}
 
 
 def shape_ratios(frame: pd.DataFrame, windmill: dict, others: dict | None = None) -> dict:

@@ -40,6 +40,20 @@ def test_set_ratios_recover_the_set_factors_with_errors_that_cover_them():
     assert ratios["fragments"][0] > ratios["clay"][0] > ratios["gravel"][0]
 
 
+def test_set_ratios_bootstrap_is_resampling_each_configuration():
+    # the numpy bootstrap draws exactly what resampling the frame per
+    # configuration (pandas, `_ratios(frame, rng)`) draws
+    frame = pc.ejected(_frame({"clay": 1.0, "fragments": 1.3, "gravel": 0.8}, n=60))
+    rng = np.random.default_rng(4)
+    draws = pd.DataFrame([pc._ratios(frame, rng).groupby("shape_set")["ratio"].median()
+                          for _ in range(30)])
+    point = pc._ratios(frame).groupby("shape_set")["ratio"].median()
+    ratios = pc.set_ratios(frame, n_bootstrap=30, seed=4)
+    for name in ("clay", "fragments", "gravel"):
+        assert ratios[name][0] == point[name]
+        assert ratios[name][1] == pytest.approx(draws[name].std(ddof=1), rel=1e-12)
+
+
 def test_shape_ratios_rank_correlate_with_a_windmill_that_orders_them():
     frame = _frame({"clay": 1.0, "fragments": 1.0, "gravel": 1.0})
     # each shape spins at a multiple of its own (monotone in a made-up W)
