@@ -59,6 +59,13 @@ def bounded_pool(function, tasks, workers: int, *, in_flight: int, ordered: bool
         except BaseException:
             for future, _ in pending:
                 future.cancel()
+            # A running task cannot be cancelled, and leaving the `with` waits
+            # for it (a 1 mm batch runs for minutes): stop the worker processes,
+            # so an interrupt ends the run now. Their results were not yet
+            # checkpointed, so a resume reruns them. (concurrent.futures has
+            # no public way to stop its workers before Python 3.14.)
+            for process in list((getattr(pool, "_processes", None) or {}).values()):
+                process.terminate()
             pool.shutdown(wait=False, cancel_futures=True)
             raise
 
