@@ -3,6 +3,8 @@
     meteorot shapes generate [--out DIR] [--seed N] [--directions N] [--irregularity X]
     meteorot shapes render   [--shapes DIR] [--out FILE]
     meteorot shapes check    [--shapes DIR] [--recompute] [--asymmetry]
+    meteorot shapes measure  --out FILE [--sets A,B] [--candidates 0-11 | --kept]
+                             [--workers N]
 
 `--shapes DIR` (here and on every command that uses shapes, through
 `add_shapes_argument`) names a folder whose subfolders are sets of STL, OBJ
@@ -65,6 +67,23 @@ def register(subparsers) -> None:
     check.add_argument("--asymmetry", action="store_true",
                        help="also print the asymmetries of shapes without a manifest")
     check.set_defaults(func=_check)
+
+    measure = commands.add_parser(
+        "measure", help="the shadowed standard runs of generated candidates (resumable)",
+        description="Measure the four shadowed standard runs (standard_spin.STANDARD_RUNS) "
+                    "of generated candidates, one JSON line per candidate appended to FILE "
+                    "as each finishes; a rerun skips what FILE already holds.")
+    measure.add_argument("--out", metavar="FILE", type=Path, required=True,
+                         help="results file (JSON lines), e.g. shapes/candidate_runs.jsonl")
+    measure.add_argument("--sets", default="clay,fragments,gravel",
+                         help="comma-separated shape sets (default: all three)")
+    which = measure.add_mutually_exclusive_group()
+    which.add_argument("--candidates", default="0-3", metavar="RANGE",
+                       help="candidate numbers per slot, e.g. 0-11 or 4,5 (default 0-3)")
+    which.add_argument("--kept", action="store_true",
+                       help="only the candidates the shipped library keeps (its manifest)")
+    measure.add_argument("--workers", type=int, default=1, help="worker processes")
+    measure.set_defaults(func=_measure)
 
 
 def _generate(args) -> int:
@@ -148,4 +167,65 @@ def _check(args) -> int:
         print(f"{len(problems)} problems")
         return 1
     print("all shapes valid" + (", manifest matches" if manifest else ""))
+    return 0
+
+
+def _number_list(text: str) -> list[int]:
+    """'0-3' or '4,6,8-9' -> [0, 1, 2, 3] / [4, 6, 8, 9]."""
+    numbers = []
+    for part in text.split(","):
+        low, _, high = part.strip().partition("-")
+        try:
+            first, last = int(low), int(high or low)
+        except ValueError:
+            raise ValueError(f"--candidates: {part!r} is not a number or a range like 0-11"
+                             ) from None
+        if first < 0 or last < first:
+            raise ValueError(f"--candidates: {part!r} is not a non-negative ascending range")
+        numbers.extend(range(first, last + 1))
+    return numbers
+
+
+def _measure(args) -> int:
+    import functools
+    import json
+    import time
+
+    from meteorot_ros.shape_library import candidate_runs
+    from meteorot_ros.shape_library import generator as shape_generator
+    from meteorot_ros.shape_library import sets as shapes
+
+    names = [name.strip() for name in args.sets.split(",") if name.strip()]
+    unknown = [name for name in names if name not in shape_generator.SET_NAMES]
+    if unknown or not names:
+        raise ValueError(f"--sets: unknown set(s) {unknown or args.sets!r} (expected "
+                         f"{', '.join(shape_generator.SET_NAMES)})")
+    if args.kept:
+        data = json.loads((resources.shapes_directory() / shapes.MANIFEST_NAME).read_text())
+        keys = [(record["set"], int(record["name"][-2:]) - 1, int(record["candidate"]))
+                for name in names for record in data["shapes"] if record["set"] == name]
+    else:
+        numbers = _number_list(args.candidates)
+        # candidate-major order: a stopped run has measured every slot equally often
+        keys = [(name, index, candidate) for candidate in numbers for name in names
+                for index in range(shape_generator.SHAPES_PER_SET)]
+    started = time.perf_counter()
+
+    def progress(count, total, record):
+        print(f"[{count}/{total}] {record['name']} candidate {record['candidate']}: pooled "
+              f"standard spin {record['pooled_standard_spin']:.4g} Hz "
+              f"({record['cpu_seconds']:.0f} cpu-s; {time.perf_counter() - started:.0f} s)",
+              flush=True)
+
+    if args.workers < 1:
+        raise ValueError(f"--workers must be at least 1, got {args.workers}")
+    pool = None
+    if args.workers > 1:
+        from meteorot_ros.population.executors import bounded_pool
+        pool = functools.partial(bounded_pool, workers=args.workers,
+                                 in_flight=2 * args.workers, ordered=False)
+    records = candidate_runs.measure_candidates(
+        keys, args.out, pool=pool, table_search=resources.table_search_folders(),
+        progress=progress)
+    print(f"{args.out}: {len(records)} candidates measured")
     return 0

@@ -18,6 +18,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from . import fixed_order
+
 MESH_SUFFIXES = (".stl", ".obj", ".ply")
 
 
@@ -54,10 +56,22 @@ class Body:
         """This body at D = 1 m, computed from the unit-size vertices that every
         size is scaled from, so it is the same object bit for bit whatever D
         this body has (the direction tables are built from it)."""
+        return self.at_size(1.0)
+
+    def at_size(self, size: float, density: float | None = None) -> "Body":
+        """The same shape at equal-volume diameter `size` [m] (and `density`, by
+        default this body's), scaled from the unit-size vertices, so the result
+        does not depend on the size this body has; the content hash, and so the
+        direction table, is shared."""
         if self.unit_vertices is None:
             raise ValueError(f"body {self.name!r} has no unit-size geometry (not built by "
                              "body_from_mesh)")
-        return _sized_body(self.unit_vertices, self.faces, 1.0, self.density,
+        density = self.density if density is None else density
+        if not (isinstance(size, (int, float)) and math.isfinite(size) and size > 0.0):
+            raise ValueError(f"size must be a positive finite diameter in m, got {size!r}")
+        if not (isinstance(density, (int, float)) and math.isfinite(density) and density > 0.0):
+            raise ValueError(f"density must be positive and finite, got {density!r}")
+        return _sized_body(self.unit_vertices, self.faces, float(size), float(density),
                            name=self.name, shape_set=self.shape_set, source=self.source,
                            content_hash=self.content_hash)
 
@@ -116,9 +130,8 @@ def principal_frame(mesh: trimesh.Trimesh):
     """
     props = trimesh.triangles.mass_properties(mesh.triangles, density=1.0)
     tensor = np.asarray(props["inertia"], dtype=float)
-    moments, axes = np.linalg.eigh(0.5 * (tensor + tensor.T))
-    order = np.argsort(moments)
-    moments, axes = moments[order], axes[:, order]
+    # fixed-order arithmetic, not LAPACK: the frame must not depend on the CPU
+    moments, axes = fixed_order.symmetric_eigen3(0.5 * (tensor + tensor.T))
     return np.asarray(props["center_mass"], dtype=float), moments, orient_axes(axes)
 
 
@@ -132,7 +145,7 @@ def orient_axes(axes: np.ndarray) -> np.ndarray:
     for k in range(3):
         if axes[np.argmax(np.abs(axes[:, k])), k] < 0.0:
             axes[:, k] = -axes[:, k]
-    if np.linalg.det(axes) < 0.0:
+    if fixed_order.det3(axes) < 0.0:
         axes[:, 2] = -axes[:, 2]
     return axes
 
@@ -153,7 +166,7 @@ def body_from_mesh(mesh: trimesh.Trimesh, size: float, density: float = 1600.0, 
     vertices = vertices * (target_volume / float(mesh.volume)) ** (1.0 / 3.0)
     unit = trimesh.Trimesh(vertices, np.asarray(mesh.faces), process=False)
     com, _, axes = principal_frame(unit)
-    unit_vertices = (vertices - com) @ axes
+    unit_vertices = fixed_order.matmul(vertices - com, axes)
     unit_vertices = np.ascontiguousarray(unit_vertices)
     faces = np.ascontiguousarray(np.asarray(mesh.faces, dtype=np.int64))
     # the key of the direction-table cache: the mesh exactly as given (its
@@ -178,7 +191,7 @@ def _sized_body(unit_vertices: np.ndarray, faces: np.ndarray, size: float, densi
     inertia = np.array([tensor[0, 0], tensor[1, 1], tensor[2, 2]])
     cross = triangles[:, 1] - triangles[:, 0]
     cross = np.cross(cross, triangles[:, 2] - triangles[:, 0])
-    double_area = np.linalg.norm(cross, axis=1)
+    double_area = fixed_order.row_norms(cross)
     return Body(
         name=name,
         shape_set=shape_set,

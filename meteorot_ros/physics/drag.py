@@ -44,7 +44,8 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from .body import Body
+from . import fixed_order
+from .body import Body, body_from_mesh, orient_axes, principal_frame
 
 INTERACTIONS = ("specular", "diffuse")
 # 4: file name also holds D and the digest of the table-building code
@@ -68,7 +69,7 @@ def check_interaction(interaction: str) -> str:
 
 def _unit(direction) -> np.ndarray:
     d = np.asarray(direction, dtype=float).reshape(3)
-    norm = float(np.linalg.norm(d))
+    norm = fixed_order.norm(d)
     if not (math.isfinite(norm) and norm > 0.0):
         raise ValueError(f"flow direction must be a finite non-zero 3-vector, got {direction!r}")
     return d / norm
@@ -257,7 +258,7 @@ def _unit_facets(body: Body):
 
 def _lit_masks(body: Body, directions: np.ndarray, shadowing: bool) -> np.ndarray:
     """(F, K) boolean: facet f receives gas from direction k."""
-    masks = body.normals @ directions.T < 0.0
+    masks = fixed_order.matmul(body.normals, directions.T) < 0.0
     if shadowing:
         facet_idx, dir_idx = np.nonzero(masks)
         hit = _shadowed_rays(body, facet_idx, directions[dir_idx])
@@ -280,23 +281,28 @@ def tabulate(body: Body, directions: np.ndarray, shadowing: bool) -> np.ndarray:
     for start in range(0, len(directions), batch):
         d = directions[start:start + batch]
         lit = _lit_masks(body, d, shadowing)
-        cos = normals @ d.T                                    # (F, K)
+        cos = fixed_order.matmul(normals, d.T)                 # (F, K)
         w = np.where(lit, cos, 0.0) * areas[:, None]
         cw = cos * w
         sl = slice(start, start + len(d))
-        out[sl, 0:3] = -2.0 * (normals.T @ cw).T
-        out[sl, 3:6] = -2.0 * (moment_arms.T @ cw).T
-        out[sl, 6:9] = -w.sum(axis=0)[:, None] * d + (2.0 / 3.0) * (normals.T @ w).T
-        out[sl, 9:12] = (-np.cross((centroids.T @ w).T, d)
-                         + (2.0 / 3.0) * (moment_arms.T @ w).T)
+        # fixed-order sums, not BLAS: a table must not depend on the CPU
+        out[sl, 0:3] = -2.0 * fixed_order.weighted_sums(normals, cw).T
+        out[sl, 3:6] = -2.0 * fixed_order.weighted_sums(moment_arms, cw).T
+        out[sl, 6:9] = (-np.add.reduce(w, axis=0)[:, None] * d
+                        + (2.0 / 3.0) * fixed_order.weighted_sums(normals, w).T)
+        out[sl, 9:12] = (-np.cross(fixed_order.weighted_sums(centroids, w).T, d)
+                         + (2.0 / 3.0) * fixed_order.weighted_sums(moment_arms, w).T)
     return out
 
 
 # -- table files --------------------------------------------------------------
 
 def _table_build_functions():
+    # with the unit body's principal frame, which every table entry is expressed in
     return (grid_coordinate, grid_tangent, cube_map_directions, _unit_facets, _lit_masks,
-            _shadowed_rays, _intersector, tabulate, DirectionTable.build)
+            _shadowed_rays, _intersector, tabulate, DirectionTable.build, principal_frame,
+            orient_axes, body_from_mesh, fixed_order.matmul, fixed_order.weighted_sums,
+            fixed_order.symmetric_eigen3, fixed_order.det3, fixed_order.row_norms)
 
 
 @functools.lru_cache(maxsize=None)

@@ -17,7 +17,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from . import dynamics, splitting
+from . import dynamics, fixed_order, splitting
 from .body import Body
 from .comet import Comet
 from .drag import DEFAULT_TABLE_RESOLUTION, DirectionTable, INTERACTION_COLUMNS, check_interaction
@@ -115,7 +115,7 @@ class TrajectorySample:
 def random_attitude(rng: np.random.Generator) -> np.ndarray:
     """Uniformly random rotation (Haar measure on SO(3)) as (x, y, z, w)."""
     q = rng.standard_normal(4)
-    q /= np.linalg.norm(q)
+    q /= fixed_order.norm(q)
     return q if q[3] >= 0.0 else -q
 
 
@@ -145,9 +145,9 @@ def _sample(t: float, y: np.ndarray, params: dynamics.FlightParameters) -> Traje
 
 def _check_attitude(attitude) -> np.ndarray:
     q = np.asarray(attitude, dtype=float).reshape(-1)
-    if q.shape != (4,) or not np.all(np.isfinite(q)) or abs(np.linalg.norm(q) - 1.0) > 1e-6:
+    if q.shape != (4,) or not np.all(np.isfinite(q)) or abs(fixed_order.norm(q) - 1.0) > 1e-6:
         raise ValueError(f"attitude must be a unit quaternion (x, y, z, w), got {attitude!r}")
-    return q / np.linalg.norm(q)
+    return q / fixed_order.norm(q)
 
 
 def eject(body: Body, comet: Comet, gas_model: GasModel, interaction: str, release: Release,
@@ -263,12 +263,12 @@ def final_state(body: Body, comet: Comet, gas_model: GasModel, interaction: str,
     position, velocity = y[0:3], y[3:6]
     attitude = np.array([y[7], y[8], y[9], y[6]])
     w = y[10:13]
-    z = float(np.linalg.norm(position))
+    z = fixed_order.norm(position)
     nan = math.nan
     flown = outcome not in (Outcome.NO_LIFTOFF,)
     if flown and np.all(np.isfinite(y)):
         spin = spin_state(body.inertia, w, attitude, position / z, settings.principal_tolerance)
-        speed = float(np.linalg.norm(velocity))
+        speed = fixed_order.norm(velocity)
         translational = 0.5 * body.mass * speed * speed
         derived = dict(
             ejection_velocity=speed,

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import ellipj, ellipk
 
+from . import fixed_order
 from .final_state import RotationMode, angle_between_deg
 
 PRINCIPAL_TOLERANCE = 1e-6     # |Id - I1| / I1 (or I3) below which rotation is principal
@@ -62,7 +63,7 @@ def release_rotation(direction) -> np.ndarray:
     """
     dx, dy, dz = (float(v) for v in direction)
     q = np.array([0.0, -dz, dy, 1.0 + dx])
-    norm = float(np.linalg.norm(q))
+    norm = fixed_order.norm(q)
     if not norm > 1e-12:
         raise ValueError(f"release direction {direction!r}: no rotation from +x "
                          f"(zero or -x)")
@@ -113,8 +114,8 @@ def mean_tumbling_angle(inertia, w_body, samples: int = TUMBLING_SAMPLES) -> flo
     inertia = np.asarray(inertia, dtype=float)
     w = np.asarray(w_body, dtype=float)
     l_body = inertia * w
-    l = float(np.linalg.norm(l_body))
-    energy = 0.5 * float(np.dot(w, l_body))
+    l = fixed_order.norm(l_body)
+    energy = 0.5 * fixed_order.dot(w, l_body)
     if l == 0.0 or energy == 0.0:
         return math.nan
     amplitudes, dn_axis, m, quarter = torque_free_amplitudes(inertia, l, energy)
@@ -126,7 +127,7 @@ def mean_tumbling_angle(inertia, w_body, samples: int = TUMBLING_SAMPLES) -> flo
     components[:, 2 - dn_axis] = amplitudes[2 - dn_axis] * cn
     lw = components * inertia
     cos = np.sum(lw * components, axis=1) / (
-        np.linalg.norm(lw, axis=1) * np.linalg.norm(components, axis=1))
+        fixed_order.row_norms(lw) * fixed_order.row_norms(components))
     return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))).mean())
 
 
@@ -147,9 +148,9 @@ def spin_state(inertia, w_body, attitude_xyzw, flow_direction,
     inertia = np.asarray(inertia, dtype=float)
     w = np.asarray(w_body, dtype=float)
     l_body = inertia * w
-    energy = 0.5 * float(np.dot(w, l_body))
+    energy = 0.5 * fixed_order.dot(w, l_body)
     l_comet = rotate(attitude_xyzw, l_body)
-    l_norm = float(np.linalg.norm(l_body))
+    l_norm = fixed_order.norm(l_body)
     if energy > 0.0:
         dynamic_inertia = l_norm * l_norm / (2.0 * energy)
         mode = classify(inertia, dynamic_inertia, tolerance)
@@ -166,5 +167,5 @@ def spin_state(inertia, w_body, attitude_xyzw, flow_direction,
         mode=mode,
         tumbling_angle=tumbling,
         l_flow_angle=angle_between_deg(l_comet, flow_direction),
-        spin_frequency=float(np.linalg.norm(w)) / (2.0 * math.pi),
+        spin_frequency=fixed_order.norm(w) / (2.0 * math.pi),
     )

@@ -81,6 +81,41 @@ def select(windmills: dict[str, np.ndarray], level: float = 1.0) -> dict[str, li
     return chosen
 
 
+def select_matching_runs(reference: np.ndarray, candidates: np.ndarray,
+                         weights) -> list[int]:
+    """Choose one candidate per slot so that a set's standard runs match a reference's.
+
+    `reference`: (shapes, runs) standard-run spins [Hz] of the shapes to match;
+    `candidates`: (slots, candidates, runs) those of one set's candidates, NaN
+    where a candidate may not be chosen (not measured, or outside its set's
+    ranges). The targets are, per run, the reference's log-spin quantiles at
+    (j + 0.5) / slots; the cost of a candidate for target j is the
+    `weights`-weighted mean over runs of |log spin - log target|; slots are
+    assigned to targets by `linear_sum_assignment` on each slot's cheapest
+    candidate, then each slot keeps that candidate (ties: the lower index).
+    """
+    reference = np.log(np.asarray(reference, dtype=float))
+    values = np.log(np.asarray(candidates, dtype=float))
+    weights = np.asarray(weights, dtype=float)
+    if reference.ndim != 2 or values.ndim != 3 or reference.shape[1] != values.shape[2] \
+            or weights.shape != (reference.shape[1],):
+        raise ValueError(f"shapes do not fit: reference {reference.shape}, candidates "
+                         f"{values.shape}, weights {weights.shape}")
+    if not np.all(np.isfinite(reference)):
+        raise ValueError("every reference spin must be positive and finite")
+    slots = values.shape[0]
+    allowed = np.all(np.isfinite(values), axis=2)
+    empty = [slot for slot in range(slots) if not allowed[slot].any()]
+    if empty:
+        raise ValueError(f"slots {empty} have no eligible candidate")
+    targets = np.quantile(reference, (np.arange(slots) + 0.5) / slots, axis=0)  # (j, runs)
+    distance = np.abs(values[:, None, :, :] - targets[None, :, None, :])      # slot, j, c, r
+    cost = np.where(allowed[:, None, :], (distance @ weights) / weights.sum(), np.inf)
+    rows, columns = linear_sum_assignment(cost.min(axis=2))
+    target_of = dict(zip(rows.tolist(), columns.tolist()))
+    return [int(np.argmin(cost[slot, target_of[slot]])) for slot in range(slots)]
+
+
 def plan(seed: int = generator.DEFAULT_SEED,
          irregularity: float = generator.LIBRARY_IRREGULARITY,
          level: float = generator.WINDMILL_LEVEL, progress=None):

@@ -33,6 +33,7 @@ last bits, which moves the median far less than its sampling error.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -53,6 +54,36 @@ STANDARD_SPIN_DEFINITION = (
     "recorded, not selected on")
 
 
+@dataclass(frozen=True)
+class StandardRun:
+    """One shadowed standard run: a size, an interaction, a number of fixed
+    attitudes (the first `attitudes` of `standard_attitudes`), and its weight
+    in the pooled standard spin (its share of the study's configurations)."""
+
+    name: str
+    size: float          # D [m]
+    interaction: str
+    attitudes: int
+    weight: float
+
+
+# The study's 18 configurations: 6 at 10 cm, and 12 at 1 cm or 1 mm, which the
+# 1 cm runs stand for (a 1 mm flight costs 8x a 1 cm one). Shadowed, as the study.
+STANDARD_RUNS = (
+    StandardRun("diffuse_10cm", 0.1, "diffuse", 96, 1.0 / 6.0),
+    StandardRun("specular_10cm", 0.1, "specular", 96, 1.0 / 6.0),
+    StandardRun("diffuse_1cm", 0.01, "diffuse", 24, 1.0 / 3.0),
+    StandardRun("specular_1cm", 0.01, "specular", 24, 1.0 / 3.0),
+)
+STANDARD_RUN_NAMES = tuple(run.name for run in STANDARD_RUNS)
+
+POOLED_STANDARD_SPIN_DEFINITION = (
+    "weighted geometric mean of the median spin frequencies [Hz] of four shadowed "
+    "standard runs (10 cm and 1 cm, diffuse and specular; M2002-050, 0.365 AU, fixed "
+    "attitudes; weights 1/6, 1/6, 1/3, 1/3: each run's share of the study's 18 "
+    "configurations; shape_library/standard_spin.py STANDARD_RUNS)")
+
+
 def standard_attitudes(count: int = STANDARD_ATTITUDES, seed: int = STANDARD_SEED) -> np.ndarray:
     """(count, 4) release attitudes (x, y, z, w), uniform on SO(3), the same for every shape."""
     from meteorot_ros.physics.ejection import random_attitude
@@ -64,7 +95,6 @@ def standard_attitudes(count: int = STANDARD_ATTITUDES, seed: int = STANDARD_SEE
 
 def standard_spin_frequencies(body: Body, attitudes: np.ndarray | None = None) -> np.ndarray:
     """Final spin frequencies [Hz] of the standard run, one per attitude (NaN if not ejected)."""
-    from meteorot_ros.physics.body import _sized_body
     from meteorot_ros.physics.comet import ENCKE
     from meteorot_ros.physics.drag import DirectionTable
     from meteorot_ros.physics.ejection import Release, eject
@@ -73,12 +103,7 @@ def standard_spin_frequencies(body: Body, attitudes: np.ndarray | None = None) -
 
     if attitudes is None:
         attitudes = standard_attitudes()
-    if body.unit_vertices is None:
-        raise ValueError(f"body {body.name!r} has no unit-size geometry (not built by "
-                         "body_from_mesh)")
-    sized = _sized_body(body.unit_vertices, body.faces, STANDARD_SIZE, STANDARD_DENSITY,
-                        name=body.name, shape_set=body.shape_set, source=body.source,
-                        content_hash=body.content_hash)
+    sized = body.at_size(STANDARD_SIZE, STANDARD_DENSITY)
     table = DirectionTable.build(sized, shadowing=False)
     gas = gas_model(STANDARD_GAS_MODEL)
     release = Release(STANDARD_RELEASE_AU)
@@ -102,3 +127,55 @@ def standard_spin(body: Body, attitudes: np.ndarray | None = None) -> float:
         raise RuntimeError(f"standard spin-up run of {body.name!r}: {bad} of "
                            f"{len(frequencies)} flights were not ejected")
     return float(np.median(frequencies))
+
+
+def standard_run_frequencies(body: Body, run: StandardRun, table) -> np.ndarray:
+    """Final spin frequencies [Hz] of one shadowed standard run (NaN: not ejected).
+
+    `table` is the body's shadowed direction table (size-free, so one table
+    serves every run)."""
+    from meteorot_ros.physics.comet import ENCKE
+    from meteorot_ros.physics.ejection import Release, eject
+    from meteorot_ros.physics.final_state import Outcome
+    from meteorot_ros.physics.gas import gas_model
+
+    if not (table.shadowing and table.content_hash == body.content_hash):
+        raise ValueError(f"standard run {run.name!r} of {body.name!r} needs the body's own "
+                         "shadowed direction table")
+    sized = body.at_size(run.size, STANDARD_DENSITY)
+    gas = gas_model(STANDARD_GAS_MODEL)
+    release = Release(STANDARD_RELEASE_AU)
+    out = np.empty(run.attitudes)
+    for i, attitude in enumerate(standard_attitudes()[:run.attitudes]):
+        state = eject(sized, ENCKE, gas, run.interaction, release, attitude,
+                      shadowing=True, table=table)
+        out[i] = state.spin_frequency if state.outcome == Outcome.EJECTED.value else math.nan
+    return out
+
+
+def standard_spins(body: Body, table, runs=STANDARD_RUNS) -> dict[str, float]:
+    """{run name: median final spin frequency [Hz]} of the shadowed standard runs.
+
+    Raises if a flight fails to leave the nucleus (at 0.365 AU every library
+    size lifts off; a failure means a broken shape)."""
+    spins = {}
+    for run in runs:
+        frequencies = standard_run_frequencies(body, run, table)
+        if not np.all(np.isfinite(frequencies)):
+            bad = int(np.sum(~np.isfinite(frequencies)))
+            raise RuntimeError(f"standard run {run.name!r} of {body.name!r}: {bad} of "
+                               f"{len(frequencies)} flights were not ejected")
+        spins[run.name] = float(np.median(frequencies))
+    return spins
+
+
+def pooled_standard_spin(spins: dict[str, float], runs=STANDARD_RUNS) -> float:
+    """The pooled standard spin [Hz]: the weighted geometric mean of the runs' medians."""
+    missing = [run.name for run in runs if run.name not in spins]
+    if missing:
+        raise ValueError(f"pooled standard spin needs every run; missing {missing}")
+    values = np.array([spins[run.name] for run in runs], dtype=float)
+    if not np.all(np.isfinite(values) & (values > 0.0)):
+        raise ValueError(f"standard spins must be positive and finite, got {spins!r}")
+    weights = np.array([run.weight for run in runs])
+    return float(np.exp(np.sum(weights * np.log(values)) / np.sum(weights)))

@@ -79,3 +79,19 @@ def test_formats_round_trip(tmp_path):
         body = load_body(path, 0.01)
         assert body.facet_count == reference.facet_count
         assert np.allclose(body.inertia, reference.inertia, rtol=1e-6)
+
+
+def test_at_size_rescales_from_the_unit_geometry():
+    body = body_from_mesh(perturbed_icosphere_mesh(seed=2), 0.02, 2000.0)
+    big = body.at_size(0.5)
+    assert big.size == 0.5 and big.density == 2000.0 and big.content_hash == body.content_hash
+    assert np.array_equal(big.at_unit_size().vertices, body.at_unit_size().vertices)
+    assert big.mass == pytest.approx(body.mass * 25.0 ** 3, rel=1e-12)
+    assert big.inertia == pytest.approx(body.inertia * 25.0 ** 5, rel=1e-12)
+    assert body.at_size(0.02, 1000.0).mass == pytest.approx(body.mass / 2.0, rel=1e-12)
+    assert np.array_equal(body.at_size(0.02).vertices, body.vertices)
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="size"):
+            body.at_size(bad)
+    with pytest.raises(ValueError, match="density"):
+        body.at_size(0.1, 0.0)

@@ -124,8 +124,9 @@ def test_step_and_time_limits_are_reported():
     body = sphere(0.01)
     gas = gas_model("M2002-050")
     by_steps = eject(body, ENCKE, gas, "diffuse", Release(1.0), (0, 0, 0, 1), shadowing=False,
-                     settings=IntegratorSettings(max_steps=50))
-    assert by_steps.outcome == Outcome.STEP_LIMIT.value and by_steps.steps == 50
+                     settings=IntegratorSettings(max_steps=5))
+    # (this flight needs 18 steps: the sphere's frame leaves it no spin to resolve)
+    assert by_steps.outcome == Outcome.STEP_LIMIT.value and by_steps.steps == 5
     by_time = eject(body, ENCKE, gas, "diffuse", Release(1.0), (0, 0, 0, 1), shadowing=False,
                     settings=IntegratorSettings(max_time=100.0))
     assert by_time.outcome == Outcome.TIME_LIMIT.value

@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 1271401702
+    nanoseconds: 1522447572
   starting_time:
-    nanoseconds_since_epoch: 1797490103736697322
-  message_count: 563
+    nanoseconds_since_epoch: 1797531456526969059
+  message_count: 568
   topics_with_message_count:
   - topic_metadata:
       name: /meteorot/inertia
@@ -50,7 +50,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-    message_count: 128
+    message_count: 129
   - topic_metadata:
       name: /tf_static
       type: tf2_msgs/msg/TFMessage
@@ -94,7 +94,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087
-    message_count: 128
+    message_count: 129
   - topic_metadata:
       name: /meteorot/wrench
       type: geometry_msgs/msg/WrenchStamped
@@ -116,29 +116,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
-    message_count: 128
-  - topic_metadata:
-      name: /meteorot/marker
-      type: visualization_msgs/msg/Marker
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: unknown
-        depth: 0
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_45b13ccf791f225962bf74e746f9644518855d783a6f42ba0cc14fde2b4f3ce0
-    message_count: 38
+    message_count: 129
   - topic_metadata:
       name: /clock
       type: rosgraph_msgs/msg/Clock
@@ -160,7 +138,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
-    message_count: 128
+    message_count: 129
   - topic_metadata:
       name: /meteorot/final_state
       type: diagnostic_msgs/msg/DiagnosticArray
@@ -184,6 +162,28 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
     message_count: 5
   - topic_metadata:
+      name: /meteorot/marker
+      type: visualization_msgs/msg/Marker
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: unknown
+        depth: 0
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_45b13ccf791f225962bf74e746f9644518855d783a6f42ba0cc14fde2b4f3ce0
+    message_count: 38
+  - topic_metadata:
       name: /meteorot/summary
       type: diagnostic_msgs/msg/DiagnosticArray
       serialization_format: cdr
@@ -204,7 +204,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-    message_count: 3
+    message_count: 4
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -212,9 +212,9 @@ rosbag2_bagfile_information:
   files:
   - path: bag_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797490103736697322
+      nanoseconds_since_epoch: 1797531456526969059
     duration:
-      nanoseconds: 1271401702
-    message_count: 563
+      nanoseconds: 1522447572
+    message_count: 568
   custom_data: null
   ros_distro: jazzy
