@@ -2,9 +2,10 @@
 
 Choosing a library on the pooled standard spin (standard_spin.py,
 `STANDARD_RUNS`) needs the four runs of every candidate it may choose from:
-about a core-minute per candidate (one shadowed direction table, 240
-flights). This module measures candidates and appends one JSON line per
-candidate to a results file as each finishes (flushed and synced), so a
+one to three core-minutes per candidate (measured 33-178 cpu-s: one
+shadowed direction table, 240 flights). This module measures candidates
+and appends one JSON line per candidate to a results file as each
+finishes (flushed and synced), so a
 stopped measurement resumes where it stopped and its results can ship with
 the library (`shapes/candidate_runs.jsonl`) for the selection to reproduce
 from. Each record is computed from the candidate's PLY bytes, exactly what
@@ -13,7 +14,10 @@ the library would write, so a recorded run belongs to the file that ships.
 A record's runs depend only on (set, index, candidate, seed, irregularity,
 generator version) and the package's physics, never on the number of
 workers or the order in which they finish; `read_candidate_runs` returns
-records sorted by key.
+records sorted by key. A kept shape's table ships (tables/), so its record
+reproduces bit for bit on any CPU (physics/fixed_order.py); another
+candidate's table is ray cast here by embree in single precision, which on
+another instruction set might decide a grazing ray differently.
 """
 
 from __future__ import annotations
