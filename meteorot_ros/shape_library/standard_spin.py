@@ -75,14 +75,6 @@ STANDARD_RUNS = (
     StandardRun("diffuse_1cm", 0.01, "diffuse", 24, 1.0 / 3.0),
     StandardRun("specular_1cm", 0.01, "specular", 24, 1.0 / 3.0),
 )
-STANDARD_RUN_NAMES = tuple(run.name for run in STANDARD_RUNS)
-
-POOLED_STANDARD_SPIN_DEFINITION = (
-    "weighted geometric mean of the median spin frequencies [Hz] of four shadowed "
-    "standard runs (10 cm and 1 cm, diffuse and specular; M2002-050, 0.365 AU, fixed "
-    "attitudes; weights 1/6, 1/6, 1/3, 1/3: each run's share of the study's 18 "
-    "configurations; shape_library/standard_spin.py STANDARD_RUNS)")
-
 
 def standard_attitudes(count: int = STANDARD_ATTITUDES, seed: int = STANDARD_SEED) -> np.ndarray:
     """(count, 4) release attitudes (x, y, z, w), uniform on SO(3), the same for every shape."""
@@ -93,26 +85,33 @@ def standard_attitudes(count: int = STANDARD_ATTITUDES, seed: int = STANDARD_SEE
     return np.array([random_attitude(rng) for _ in range(int(count))])
 
 
+def _final_spins(sized: Body, interaction: str, attitudes, table) -> np.ndarray:
+    """Final spin frequencies [Hz] of the standard release, one ejection per
+    attitude with `table` (its shadowing is the flights'); NaN where not ejected."""
+    from meteorot_ros.physics.comet import ENCKE
+    from meteorot_ros.physics.ejection import Release, eject
+    from meteorot_ros.physics.final_state import Outcome
+    from meteorot_ros.physics.gas import gas_model
+
+    gas = gas_model(STANDARD_GAS_MODEL)
+    release = Release(STANDARD_RELEASE_AU)
+    out = np.empty(len(attitudes))
+    for i, attitude in enumerate(attitudes):
+        state = eject(sized, ENCKE, gas, interaction, release, attitude,
+                      shadowing=table.shadowing, table=table)
+        out[i] = state.spin_frequency if state.outcome == Outcome.EJECTED.value else math.nan
+    return out
+
+
 def standard_spin_frequencies(body: Body, attitudes: np.ndarray | None = None) -> np.ndarray:
     """Final spin frequencies [Hz] of the standard run, one per attitude (NaN if not ejected)."""
-    from meteorot_ros.physics.comet import ENCKE
     from meteorot_ros.physics.drag import DirectionTable
-    from meteorot_ros.physics.ejection import Release, eject
-    from meteorot_ros.physics.gas import gas_model
-    from meteorot_ros.physics.final_state import Outcome
 
     if attitudes is None:
         attitudes = standard_attitudes()
     sized = body.at_size(STANDARD_SIZE, STANDARD_DENSITY)
     table = DirectionTable.build(sized, shadowing=False)
-    gas = gas_model(STANDARD_GAS_MODEL)
-    release = Release(STANDARD_RELEASE_AU)
-    out = np.empty(len(attitudes))
-    for i, attitude in enumerate(attitudes):
-        state = eject(sized, ENCKE, gas, STANDARD_INTERACTION, release, attitude,
-                      shadowing=False, table=table)
-        out[i] = state.spin_frequency if state.outcome == Outcome.EJECTED.value else math.nan
-    return out
+    return _final_spins(sized, STANDARD_INTERACTION, attitudes, table)
 
 
 def standard_spin(body: Body, attitudes: np.ndarray | None = None) -> float:
@@ -134,23 +133,11 @@ def standard_run_frequencies(body: Body, run: StandardRun, table) -> np.ndarray:
 
     `table` is the body's shadowed direction table (size-free, so one table
     serves every run)."""
-    from meteorot_ros.physics.comet import ENCKE
-    from meteorot_ros.physics.ejection import Release, eject
-    from meteorot_ros.physics.final_state import Outcome
-    from meteorot_ros.physics.gas import gas_model
-
     if not (table.shadowing and table.content_hash == body.content_hash):
         raise ValueError(f"standard run {run.name!r} of {body.name!r} needs the body's own "
                          "shadowed direction table")
-    sized = body.at_size(run.size, STANDARD_DENSITY)
-    gas = gas_model(STANDARD_GAS_MODEL)
-    release = Release(STANDARD_RELEASE_AU)
-    out = np.empty(run.attitudes)
-    for i, attitude in enumerate(standard_attitudes()[:run.attitudes]):
-        state = eject(sized, ENCKE, gas, run.interaction, release, attitude,
-                      shadowing=True, table=table)
-        out[i] = state.spin_frequency if state.outcome == Outcome.EJECTED.value else math.nan
-    return out
+    return _final_spins(body.at_size(run.size, STANDARD_DENSITY), run.interaction,
+                        standard_attitudes()[:run.attitudes], table)
 
 
 def standard_spins(body: Body, table, runs=STANDARD_RUNS) -> dict[str, float]:
