@@ -1,6 +1,7 @@
 """`meteorot shapes generate|render|check`: the shape library.
 
     meteorot shapes generate [--out DIR] [--seed N] [--directions N] [--irregularity X]
+                             [--runs FILE | --windmill-only]
     meteorot shapes render   [--shapes DIR] [--out FILE]
     meteorot shapes check    [--shapes DIR] [--recompute] [--asymmetry]
     meteorot shapes measure  --out FILE [--sets A,B] [--candidates 0-11 | --kept]
@@ -51,6 +52,13 @@ def register(subparsers) -> None:
     generate.add_argument("--irregularity", type=float, default=None,
                           help="scale of every departure from the rounded core "
                                "(default: the calibrated library value)")
+    runs = generate.add_mutually_exclusive_group()
+    runs.add_argument("--runs", metavar="FILE", type=Path, default=None,
+                      help="standard runs of the candidates (meteorot shapes measure) that "
+                           "gravel is chosen on (default: the shipped "
+                           "shapes/candidate_runs.jsonl)")
+    runs.add_argument("--windmill-only", action="store_true",
+                      help="choose every set on the windmill asymmetry W alone")
     generate.set_defaults(func=_generate)
 
     render = commands.add_parser("render", help="draw a PNG contact sheet, one row per set")
@@ -105,10 +113,20 @@ def _generate(args) -> int:
 
     irregularity = (shape_generator.LIBRARY_IRREGULARITY if args.irregularity is None
                     else args.irregularity)
-    print(f"choosing {library.CANDIDATES} candidates per shape by windmill asymmetry "
-          "(then a standard spin-up run of each kept shape) ...", flush=True)
+    runs = None
+    if not args.windmill_only:
+        runs = (args.runs if args.runs is not None
+                else resources.shapes_directory() / "candidate_runs.jsonl")
+        if not Path(runs).is_file():
+            raise ValueError(f"--runs {runs}: no such file (meteorot shapes measure writes it; "
+                             "or pass --windmill-only)")
+    print(f"choosing {library.CANDIDATES} candidates per shape by windmill asymmetry"
+          + ("" if runs is None else
+             f", then {', '.join(library.RUN_MATCHED)} on the standard runs in {runs}")
+          + " (then a standard spin-up run of each kept shape) ...", flush=True)
     manifest = library.write_library(out, seed, directions=directions,
-                                     irregularity=irregularity, progress=progress)
+                                     irregularity=irregularity, candidate_runs=runs,
+                                     progress=progress)
     print(f"wrote {manifest}")
     return 0
 
@@ -122,15 +140,26 @@ def _render(args) -> int:
     out = args.out if args.out is not None else directory / shapes.CONTACT_SHEET_NAME
     labels, title = None, ""
     if (directory / shapes.MANIFEST_NAME).is_file():
+        import json
         records = shapes.read_manifest(directory).shapes
-        labels = {r.name: (f"W {r.windmill['diffuse_shadowed']:.4f}" if r.standard_spin is None
-                           else f"S {r.standard_spin:.3f} Hz  W {r.windmill['diffuse_shadowed']:.3f}")
-                  for r in records}
-        title = ("under each name: standard spin S (10 cm, M2002-050 diffuse; "
-                 "shape_library/standard_spin.py) and windmill asymmetry W (diffuse, shadowed)"
-                 if any(r.standard_spin is not None for r in records) else
-                 "windmill asymmetry W (diffuse, shadowed; shape_library/windmill.py) "
-                 "under each name")
+        raw = json.loads((directory / shapes.MANIFEST_NAME).read_text())
+        pooled = {r["name"]: r["pooled_standard_spin"] for r in raw["shapes"]
+                  if "pooled_standard_spin" in r}
+        if len(pooled) == len(records):
+            labels = {r.name: f"S4 {pooled[r.name]:.3f} Hz  W {r.windmill['diffuse_shadowed']:.3f}"
+                      for r in records}
+            title = ("under each name: pooled standard spin S4 (four shadowed runs, "
+                     "shape_library/standard_spin.py) and windmill asymmetry W (diffuse, "
+                     "shadowed)")
+        elif any(r.standard_spin is not None for r in records):
+            labels = {r.name: f"S {r.standard_spin:.3f} Hz  W {r.windmill['diffuse_shadowed']:.3f}"
+                      for r in records}
+            title = ("under each name: standard spin S (10 cm, M2002-050 diffuse; "
+                     "shape_library/standard_spin.py) and windmill asymmetry W (diffuse, shadowed)")
+        else:
+            labels = {r.name: f"W {r.windmill['diffuse_shadowed']:.4f}" for r in records}
+            title = ("windmill asymmetry W (diffuse, shadowed; shape_library/windmill.py) "
+                     "under each name")
     contact_sheet.render_contact_sheet(sets, out, labels=labels, title=title)
     print(f"wrote {out}")
     return 0

@@ -67,10 +67,7 @@ class Body:
             raise ValueError(f"body {self.name!r} has no unit-size geometry (not built by "
                              "body_from_mesh)")
         density = self.density if density is None else density
-        if not (isinstance(size, (int, float)) and math.isfinite(size) and size > 0.0):
-            raise ValueError(f"size must be a positive finite diameter in m, got {size!r}")
-        if not (isinstance(density, (int, float)) and math.isfinite(density) and density > 0.0):
-            raise ValueError(f"density must be positive and finite, got {density!r}")
+        _check_size_density(size, density)
         return _sized_body(self.unit_vertices, self.faces, float(size), float(density),
                            name=self.name, shape_set=self.shape_set, source=self.source,
                            content_hash=self.content_hash)
@@ -154,10 +151,7 @@ def body_from_mesh(mesh: trimesh.Trimesh, size: float, density: float = 1600.0, 
                    name: str = "mesh", shape_set: str = "", source: str = "") -> Body:
     """Build a `Body` of equal-volume diameter `size` from a closed mesh."""
     source = source or name
-    if not (isinstance(size, (int, float)) and math.isfinite(size) and size > 0.0):
-        raise ValueError(f"size must be a positive finite diameter in m, got {size!r}")
-    if not (isinstance(density, (int, float)) and math.isfinite(density) and density > 0.0):
-        raise ValueError(f"density must be positive and finite, got {density!r}")
+    _check_size_density(size, density)
     validate_mesh(mesh, source)
 
     # unit size first: D = 1 m, so that the content hash does not depend on D
@@ -178,6 +172,14 @@ def body_from_mesh(mesh: trimesh.Trimesh, size: float, density: float = 1600.0, 
 
     return _sized_body(unit_vertices, faces, float(size), float(density), name=name,
                        shape_set=shape_set, source=str(source), content_hash=content_hash)
+
+
+def _check_size_density(size, density) -> None:
+    """ValueError naming the bad value unless both are positive finite numbers."""
+    if not (isinstance(size, (int, float)) and math.isfinite(size) and size > 0.0):
+        raise ValueError(f"size must be a positive finite diameter in m, got {size!r}")
+    if not (isinstance(density, (int, float)) and math.isfinite(density) and density > 0.0):
+        raise ValueError(f"density must be positive and finite, got {density!r}")
 
 
 def _sized_body(unit_vertices: np.ndarray, faces: np.ndarray, size: float, density: float, *,

@@ -19,6 +19,7 @@ resample).
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -197,6 +198,10 @@ def compare(folders, *, unshadowed=None, shapes_dir=None) -> dict:
     records = {r.name: {"b_over_a": r.b_over_a, "c_over_a": r.c_over_a,
                         "convexity": r.convexity, "windmill": r.windmill["diffuse_shadowed"]}
                for r in manifest.shapes}
+    # the pooled standard spin (shape_library/standard_spin.py), where the manifest has it
+    raw = json.loads((manifest.directory / "manifest.json").read_text())
+    pooled = {r["name"]: r["pooled_standard_spin"] for r in raw["shapes"]
+              if "pooled_standard_spin" in r}
     off = None
     if unshadowed is not None:
         _, _, off = load_campaign(unshadowed)
@@ -210,7 +215,9 @@ def compare(folders, *, unshadowed=None, shapes_dir=None) -> dict:
                     for s in summaries],
         "shapes": shape_ratios(
             frame, {r.name: r.windmill for r in manifest.shapes},
-            {**({"standard spin S": {r.name: r.standard_spin for r in manifest.shapes}}
+            {**({"pooled standard spin (four shadowed runs)": pooled}
+                if len(pooled) == len(manifest.shapes) else {}),
+             **({"standard spin S": {r.name: r.standard_spin for r in manifest.shapes}}
                 if all(r.standard_spin is not None for r in manifest.shapes) else {}),
              "|M| / (|F| D), diffuse": {r.name: r.asymmetry["diffuse_shadowed"]
                                         for r in manifest.shapes},

@@ -18,10 +18,21 @@ them spin alike is measured by the study, not assumed (README, "Shape
 library"). The selection uses W without self-shadowing (pure numpy facet
 sums, no ray casting, so the choice is reproducible bit for bit on any
 machine); the manifest reports W with and without it.
+
+W alone leaves gravel spinning slower than the other sets (README, "Shape
+library"; docs/shape_selection_experiment.md), so the sets in `RUN_MATCHED`
+are chosen a second way: from `RUN_MATCHED[set]` candidates per slot, on the
+four shadowed standard runs (standard_spin.STANDARD_RUNS) that
+`meteorot shapes measure` recorded in shapes/candidate_runs.jsonl, matched
+run by run to the W-chosen shapes of the other sets (`select_matching_runs`);
+candidates outside their set's declared ranges are never chosen. The runs
+are read, not recomputed, so the choice is as reproducible as the records
+(each names the sha256 of the file it was measured on, checked here).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
@@ -33,12 +44,13 @@ from meteorot_ros.physics.body import body_from_mesh
 from . import generator
 from . import sets as _shapes
 from .meshes import ply_bytes
-from .standard_spin import standard_spin
+from .standard_spin import STANDARD_RUNS, standard_spin
 from .windmill import windmill_asymmetries
 
 CANDIDATES = 4                 # candidates generated per shape slot
 SELECTION_AZIMUTHS = 72       # the W grid of the selection (the manifest's)
 SELECTION_INTERACTION = "diffuse"
+RUN_MATCHED = {"gravel": 8}   # sets chosen on the standard runs: candidates per slot
 
 
 def selection_windmill(shape: generator.GeneratedShape) -> float:
@@ -116,6 +128,45 @@ def select_matching_runs(reference: np.ndarray, candidates: np.ndarray,
     return [int(np.argmin(cost[slot, target_of[slot]])) for slot in range(slots)]
 
 
+def _record_runs(records: dict, key, seed: int, irregularity: float) -> list[float]:
+    """The four standard-run spins of a candidate, from checked records."""
+    record = records.get(key)
+    if record is None:
+        set_name, index, candidate = key
+        raise ValueError(
+            f"no standard runs recorded for {set_name}_{index + 1:02d} candidate {candidate}; "
+            f"measure them: meteorot shapes measure --sets {set_name} --candidates "
+            f"{candidate} --out shapes/candidate_runs.jsonl")
+    found = (record["seed"], record["irregularity"], record["generator_version"])
+    if found != (seed, irregularity, generator.GENERATOR_VERSION):
+        raise ValueError(f"standard runs of {key} were measured for (seed, irregularity, "
+                         f"generator) {found}, not {(seed, irregularity, generator.GENERATOR_VERSION)}")
+    return [float(record["runs"][run.name]) for run in STANDARD_RUNS]
+
+
+def select_on_runs(choice: dict, records: dict, seed: int = generator.DEFAULT_SEED,
+                   irregularity: float = generator.LIBRARY_IRREGULARITY,
+                   matched: dict = RUN_MATCHED) -> dict[str, list[int]]:
+    """`choice` with the sets in `matched` ({set: candidates per slot}) rechosen
+    on their standard runs (`records`: candidate_runs.read_candidate_runs) to
+    match the runs of the other sets' chosen shapes."""
+    from .candidate_runs import candidate_range_violations
+    weights = [run.weight for run in STANDARD_RUNS]
+    reference = [_record_runs(records, (name, index, int(choice[name][index])), seed, irregularity)
+                 for name in generator.SET_NAMES if name not in matched
+                 for index in range(generator.SHAPES_PER_SET)]
+    chosen = {name: [int(c) for c in choice[name]] for name in generator.SET_NAMES}
+    for name, count in matched.items():
+        values = np.full((generator.SHAPES_PER_SET, count, len(STANDARD_RUNS)), np.nan)
+        for index in range(generator.SHAPES_PER_SET):
+            for candidate in range(count):
+                if not candidate_range_violations(name, index, candidate, seed, irregularity):
+                    values[index, candidate] = _record_runs(records, (name, index, candidate),
+                                                            seed, irregularity)
+        chosen[name] = select_matching_runs(np.array(reference), values, weights)
+    return chosen
+
+
 def plan(seed: int = generator.DEFAULT_SEED,
          irregularity: float = generator.LIBRARY_IRREGULARITY,
          level: float = generator.WINDMILL_LEVEL, progress=None):
@@ -146,17 +197,26 @@ def write_library(out_dir, seed: int = generator.DEFAULT_SEED, *,
                   directions: int = _shapes.ASYMMETRY_DIRECTIONS,
                   irregularity: float = generator.LIBRARY_IRREGULARITY,
                   level: float = generator.WINDMILL_LEVEL,
-                  choice: dict | None = None, progress=None) -> Path:
+                  choice: dict | None = None, candidate_runs=None,
+                  progress=None) -> Path:
     """Generate the 36 shapes into out_dir/<set>/<name>.ply and write the
     manifest (out_dir/manifest.json). `choice` ({set: candidate per slot})
-    skips the selection (it is recorded in the manifest). Returns the
-    manifest path."""
+    skips the selection (it is recorded in the manifest). `candidate_runs`
+    (a `meteorot shapes measure` results file) rechooses the `RUN_MATCHED`
+    sets on their standard runs and puts every shape's runs in the manifest;
+    without it every set is chosen on W. Returns the manifest path."""
+    from .candidate_runs import read_candidate_runs
     out_dir = Path(out_dir)
     irregularity = generator.check_irregularity(irregularity)
     selection = None
     if choice is None:
         choice, selection = plan(seed, irregularity, level)
-    records = []
+    records = read_candidate_runs(candidate_runs) if candidate_runs is not None else None
+    matched = {}
+    if records is not None:
+        choice = select_on_runs(choice, records, seed, irregularity)
+        matched = RUN_MATCHED
+    shape_records = []
     for shape_set in generator.SET_NAMES:
         folder = out_dir / shape_set
         folder.mkdir(parents=True, exist_ok=True)
@@ -164,24 +224,38 @@ def write_library(out_dir, seed: int = generator.DEFAULT_SEED, *,
             candidate = int(choice[shape_set][index])
             shape = generator.generate_shape(shape_set, index, seed, irregularity, candidate)
             path = folder / f"{shape.name}.ply"
-            path.write_bytes(ply_bytes(shape.vertices, shape.faces,
-                                       shape_comment(shape, seed, irregularity, candidate)))
+            data = ply_bytes(shape.vertices, shape.faces,
+                             shape_comment(shape, seed, irregularity, candidate))
+            path.write_bytes(data)
             record = _shapes.describe_shape(path, shape_set=shape_set,
                                             directions=directions, root=out_dir)
             record["candidate"] = candidate
-            if selection is not None:
+            if selection is not None and candidate < selection[shape_set].shape[1]:
                 record["selection_windmill"] = float(f"{selection[shape_set][index, candidate]:.6g}")
             record["standard_spin"] = float(f"{shape_standard_spin(shape):.6g}")
-            records.append(record)
+            if records is not None:
+                measured = records[(shape_set, index, candidate)]
+                if measured["sha256"] != hashlib.sha256(data).hexdigest():
+                    raise ValueError(f"{shape.name} candidate {candidate}: its recorded "
+                                     "standard runs were measured on other bytes")
+                record["standard_runs"] = dict(measured["runs"])
+                record["pooled_standard_spin"] = measured["pooled_standard_spin"]
+            shape_records.append(record)
             if progress is not None:
                 progress(record)
-    manifest = _shapes.build_manifest(records, seed=seed, directions=directions,
+    manifest = _shapes.build_manifest(shape_records, seed=seed, directions=directions,
                                       descriptions=generator.SET_DESCRIPTIONS)
     manifest["generator_version"] = generator.GENERATOR_VERSION
     manifest["irregularity"] = {"value": irregularity, "windmill_level": float(level),
                                 "calibration": generator.IRREGULARITY_CALIBRATION}
     manifest["selection"] = {"candidates": CANDIDATES, "interaction": SELECTION_INTERACTION,
                              "shadowing": False, "azimuths": SELECTION_AZIMUTHS}
+    if matched:
+        manifest["selection"]["run_matched"] = {
+            name: {"candidates": count, "measure": "the four shadowed standard runs "
+                   "(standard_spin.STANDARD_RUNS), matched to the other sets' chosen shapes",
+                   "records": Path(candidate_runs).name}
+            for name, count in matched.items()}
     path = out_dir / _shapes.MANIFEST_NAME
     path.write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
     return path

@@ -131,8 +131,11 @@ def test_generator_reproduces_the_committed_files_byte_for_byte(manifest):
         assert data == path.read_bytes(), path
         # the selection's measure of the kept candidate is the manifest's
         record = next(r for r in raw["shapes"] if r["name"] == shape.name)
-        assert library.selection_windmill(shape) == pytest.approx(
-            record["selection_windmill"], rel=1e-5)
+        if candidate < library.CANDIDATES:     # W was measured on it (gravel_08 is candidate 6)
+            assert library.selection_windmill(shape) == pytest.approx(
+                record["selection_windmill"], rel=1e-5)
+        else:
+            assert name in library.RUN_MATCHED and "selection_windmill" not in record
         if name == "gravel":
             # and its standard spin (one shape: a standard run is 96 flights, ~4 s)
             assert library.shape_standard_spin(shape) == pytest.approx(
@@ -147,7 +150,8 @@ def test_generator_reproduces_the_committed_files_byte_for_byte(manifest):
 def test_whole_library_regenerates_byte_for_byte(tmp_path, manifest):
     raw = json.loads((LIBRARY / shapes.MANIFEST_NAME).read_text())
     out = library.write_library(tmp_path, manifest.seed,
-                                irregularity=raw["irregularity"]["value"])
+                                irregularity=raw["irregularity"]["value"],
+                                candidate_runs=LIBRARY / "candidate_runs.jsonl")
     assert out.read_bytes() == (LIBRARY / shapes.MANIFEST_NAME).read_bytes()
     for record in manifest.shapes:
         assert (tmp_path / record.file).read_bytes() == manifest.path(record).read_bytes()

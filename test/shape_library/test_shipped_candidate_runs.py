@@ -9,7 +9,7 @@ import json
 import pytest
 
 from meteorot_ros import resources
-from meteorot_ros.shape_library import candidate_runs
+from meteorot_ros.shape_library import candidate_runs, library
 from meteorot_ros.shape_library.standard_spin import STANDARD_RUNS, pooled_standard_spin
 
 SHIPPED_RUNS = resources.shapes_directory() / "candidate_runs.jsonl"
@@ -53,3 +53,41 @@ def test_a_shipped_record_recomputes_in_full():
     record = candidate_runs.read_candidate_runs(SHIPPED_RUNS)[key]
     again = candidate_runs.measure_candidate(*key, table_search=(resources.tables_directory(),))
     assert again["runs"] == record["runs"]
+
+
+def shipped_choice() -> dict[str, list[int]]:
+    manifest = json.loads((resources.shapes_directory() / "manifest.json").read_text())
+    choice = {name: [0] * 12 for name in ("fragments", "gravel", "clay")}
+    for record in manifest["shapes"]:
+        choice[record["set"]][int(record["name"][-2:]) - 1] = int(record["candidate"])
+    return choice
+
+
+def test_gravel_is_the_choice_the_shipped_runs_give():
+    # the run-matched selection (library.select_on_runs) reproduces the
+    # manifest's gravel from the shipped records; clay and fragments stay as W chose
+    records = candidate_runs.read_candidate_runs(SHIPPED_RUNS)
+    choice = shipped_choice()
+    start = {**choice, "gravel": [0] * 12}
+    assert library.select_on_runs(start, records) == choice
+    manifest = json.loads((resources.shapes_directory() / "manifest.json").read_text())
+    assert set(manifest["selection"]["run_matched"]) == set(library.RUN_MATCHED)
+    for record in manifest["shapes"]:
+        key = (record["set"], int(record["name"][-2:]) - 1, int(record["candidate"]))
+        assert record["standard_runs"] == records[key]["runs"]
+        assert record["pooled_standard_spin"] == records[key]["pooled_standard_spin"]
+    assert max(choice["gravel"]) >= library.CANDIDATES     # it does use the extra candidates
+
+
+def test_the_run_selection_names_what_is_missing_or_foreign():
+    records = candidate_runs.read_candidate_runs(SHIPPED_RUNS)
+    choice = shipped_choice()
+    missing = dict(records)
+    key = ("clay", 4, choice["clay"][4])
+    del missing[key]
+    with pytest.raises(ValueError, match=r"clay_05 candidate \d.*meteorot shapes measure"):
+        library.select_on_runs(choice, missing)
+    foreign = dict(records)
+    foreign[key] = {**records[key], "seed": records[key]["seed"] + 1}
+    with pytest.raises(ValueError, match="measured for"):
+        library.select_on_runs(choice, foreign)
