@@ -82,4 +82,5 @@ def test_the_shipped_manifest_carries_each_shapes_windmill_and_choice():
     import json
     raw = json.loads((manifest.directory / shapes.MANIFEST_NAME).read_text())
     assert raw["selection"]["candidates"] == library.CANDIDATES
-    assert all(0 <= r["candidate"] < library.CANDIDATES for r in raw["shapes"])
+    assert all(0 <= r["candidate"] < library.RUN_MATCHED.get(r["set"], library.CANDIDATES)
+               for r in raw["shapes"])
