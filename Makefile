@@ -16,10 +16,10 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
 .PHONY: venv run test test-all bench shapes tables golden-bag clean
 
-$(STAMP): setup.py package.xml
+$(STAMP): setup.py package.xml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet ".[ros,test]"
+	$(PY) -m pip install --quiet -c constraints.txt ".[ros,test]"
 	touch $(STAMP)
 
 venv: $(STAMP)
