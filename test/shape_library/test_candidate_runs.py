@@ -142,6 +142,12 @@ def test_the_measure_command_names_bad_arguments(tmp_path, capsys):
     assert main(["shapes", "measure", "--out", out, "--sets", "gravel,basalt"]) == 2
     assert "basalt" in capsys.readouterr().err
     assert not (tmp_path / "runs.jsonl").exists()
+    # generate refuses a missing records file before it writes anything
+    library_out = tmp_path / "library"
+    assert main(["shapes", "generate", "--out", str(library_out),
+                 "--runs", str(tmp_path / "none.jsonl")]) == 2
+    assert "none.jsonl: no such file" in capsys.readouterr().err
+    assert not library_out.exists()
 
 
 def test_range_checks_of_candidates_agree_with_the_manifest():
