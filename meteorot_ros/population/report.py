@@ -87,11 +87,48 @@ def _clean(obj):
 
 
 def load_campaign(out_dir):
-    """(CampaignConfig, manifest, results DataFrame) of a campaign folder."""
+    """(CampaignConfig, manifest, results DataFrame) of a campaign folder.
+
+    Of an unfinished campaign only each configuration's complete prefix is
+    returned (`complete_prefix`), with a warning naming what was left out."""
+    import warnings
     store = ResultsStore(out_dir)
     manifest = store.read_manifest()
     config = config_from_dict(manifest["config"])
-    return config, manifest, store.read()
+    frame, left_out = complete_prefix(store.read())
+    if left_out:
+        warnings.warn(
+            f"{out_dir}: campaign not finished; per configuration, the meteoroids past "
+            "the first missing index are left out (they are those that finished early, "
+            "a sample biased towards cheap, slowly spinning flights): "
+            + "; ".join(f"configuration {c}: {n} left out, first missing index {i}"
+                        for c, (i, n) in sorted(left_out.items()))
+            + ". Resume the campaign (the same command) to include them.",
+            stacklevel=2)
+    return config, manifest, frame
+
+
+def complete_prefix(frame):
+    """(rows with index below each configuration's first missing index,
+    {configuration: (first missing index, rows left out)} where any were).
+
+    Batches finish out of order, and the ones still running when a campaign
+    stops are the expensive ones, so the rows past a gap are not a fair
+    sample; the prefix is (a meteoroid's index does not depend on its cost)."""
+    if frame.empty:
+        return frame, {}
+    keep = np.ones(len(frame), dtype=bool)
+    left_out = {}
+    for configuration, rows in frame.groupby("configuration", sort=True).indices.items():
+        indices = np.sort(frame["index"].to_numpy()[rows])
+        gaps = np.nonzero(indices != np.arange(len(indices)))[0]
+        if len(gaps) == 0:
+            continue
+        first_missing = int(gaps[0])
+        beyond = rows[frame["index"].to_numpy()[rows] >= first_missing]
+        keep[beyond] = False
+        left_out[int(configuration)] = (first_missing, int(len(beyond)))
+    return frame[keep].reset_index(drop=True), left_out
 
 
 def campaign_summaries(frame, config) -> list[st.ConfigurationSummary]:

@@ -264,6 +264,26 @@ def test_partial_run_then_more_per_config(serial_run, small_raw, tmp_path):
     pd.testing.assert_frame_equal(_frame(tmp_path), _frame(out), check_exact=True)
 
 
+def test_a_report_of_an_unfinished_campaign_keeps_only_complete_prefixes(small_raw, tmp_path):
+    """Batches finish out of order, so the rows past a missing batch are those
+    that finished early (cheap flights): the report keeps each configuration's
+    rows up to its first missing index, and says what it left out."""
+    from meteorot_ros.population.report import complete_prefix, load_campaign
+    run_campaign(parse_config(small_raw), tmp_path, batch_size=2, progress=False, report=False)
+    parts = sorted(p.name for p in (tmp_path / RESULTS_DIR).iterdir())
+    assert "part-c000-i0000002-0000004.parquet" in parts and len(parts) == 6
+    (tmp_path / RESULTS_DIR / "part-c000-i0000002-0000004.parquet").unlink()
+    with pytest.warns(UserWarning, match=r"configuration 0: 2 left out, first missing index 2"):
+        _, _, frame = load_campaign(tmp_path)
+    assert sorted(frame.loc[frame["configuration"] == 0, "index"]) == [0, 1]
+    assert sorted(frame.loc[frame["configuration"] == 1, "index"]) == list(range(6))
+    # a finished campaign is returned whole, without a warning
+    whole = ResultsStore(tmp_path).read()
+    whole = whole[whole["configuration"] == 1]
+    assert complete_prefix(whole)[0].equals(whole.reset_index(drop=True))
+    assert complete_prefix(whole)[1] == {}
+
+
 def test_refuses_a_different_campaign_in_the_same_folder(serial_run, small_raw):
     out, _ = serial_run
     with pytest.raises(ValueError, match=r"different configuration \(seed differ\)"):
