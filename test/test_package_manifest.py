@@ -60,4 +60,10 @@ def test_install_requires_has_no_ros_wheels():
 
 def test_makefile_installs_the_ros_and_test_extras():
     makefile = (ROOT / "Makefile").read_text()
-    assert 'pip install --quiet ".[ros,test]"' in makefile
+    assert 'pip install --quiet -c constraints.txt ".[ros,test]"' in makefile
+    # the pins name installable versions of packages setup.py declares
+    pins = [line.split("==") for line in (ROOT / "constraints.txt").read_text().splitlines()
+            if line.strip() and not line.startswith("#")]
+    assert pins and all(len(pin) == 2 and pin[1] for pin in pins)
+    declared = {r.split(">")[0].split("[")[0].lower() for r in setup_arguments()["install_requires"]}
+    assert {name.lower() for name, _ in pins} - declared <= {"llvmlite"}   # numba's compiler

@@ -55,11 +55,10 @@ def candidate_key(shape_set: str, index: int, candidate: int) -> tuple[str, int,
 def candidate_file_bytes(shape_set: str, index: int, candidate: int,
                          seed: int = generator.DEFAULT_SEED,
                          irregularity: float = generator.LIBRARY_IRREGULARITY) -> bytes:
-    """The PLY bytes the library writes for this candidate (library.shape_comment)."""
-    from .library import shape_comment
+    """The PLY bytes the library writes for this candidate (generator.shape_comment)."""
     shape = generator.generate_shape(shape_set, index, seed, irregularity, candidate)
     return ply_bytes(shape.vertices, shape.faces,
-                     shape_comment(shape, seed, irregularity, candidate))
+                     generator.shape_comment(shape, seed, irregularity, candidate))
 
 
 def candidate_mesh(shape_set: str, index: int, candidate: int,

@@ -429,3 +429,11 @@ def generate_shape(shape_set: str, index: int, seed: int = DEFAULT_SEED,
                 and np.all(mesh.area_faces > 0) and _shapes.self_intersections(mesh) == 0):
             return GeneratedShape(shape_set, f"{shape_set}_{index + 1:02d}", vertices, faces)
     raise RuntimeError(f"{shape_set} shape {index}: no valid mesh in {_MAX_ATTEMPTS} attempts")
+
+
+def shape_comment(shape: GeneratedShape, seed: int, irregularity: float,
+                  candidate: int) -> str:
+    """The comment line of a library PLY file (part of its bytes)."""
+    return (f"meteorot synthetic {shape.shape_set} shape {shape.name} "
+            f"(generator {GENERATOR_VERSION}, seed {seed}, irregularity "
+            f"{irregularity:g}, candidate {candidate}, units cm)")

@@ -43,6 +43,7 @@ from meteorot_ros.physics.body import body_from_mesh
 
 from . import generator
 from . import sets as _shapes
+from .generator import shape_comment
 from .meshes import ply_bytes
 from .standard_spin import STANDARD_RUNS, standard_spin
 from .windmill import windmill_asymmetries
@@ -183,14 +184,6 @@ def plan(seed: int = generator.DEFAULT_SEED,
                     progress(name, index, candidate)
         windmills[name] = values
     return select(windmills, level), windmills
-
-
-def shape_comment(shape: generator.GeneratedShape, seed: int, irregularity: float,
-                  candidate: int) -> str:
-    """The comment line of a library PLY file (part of its bytes)."""
-    return (f"meteorot synthetic {shape.shape_set} shape {shape.name} "
-            f"(generator {generator.GENERATOR_VERSION}, seed {seed}, irregularity "
-            f"{irregularity:g}, candidate {candidate}, units cm)")
 
 
 def write_library(out_dir, seed: int = generator.DEFAULT_SEED, *,
