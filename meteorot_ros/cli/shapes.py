@@ -140,11 +140,9 @@ def _render(args) -> int:
     out = args.out if args.out is not None else directory / shapes.CONTACT_SHEET_NAME
     labels, title = None, ""
     if (directory / shapes.MANIFEST_NAME).is_file():
-        import json
+        from meteorot_ros.shape_library.library import pooled_standard_spins
         records = shapes.read_manifest(directory).shapes
-        raw = json.loads((directory / shapes.MANIFEST_NAME).read_text())
-        pooled = {r["name"]: r["pooled_standard_spin"] for r in raw["shapes"]
-                  if "pooled_standard_spin" in r}
+        pooled = pooled_standard_spins(directory)
         if len(pooled) == len(records):
             labels = {r.name: f"S4 {pooled[r.name]:.3f} Hz  W {r.windmill['diffuse_shadowed']:.3f}"
                       for r in records}

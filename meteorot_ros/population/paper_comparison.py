@@ -19,7 +19,6 @@ resample).
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
@@ -182,6 +181,7 @@ def tumbling(frame: pd.DataFrame, records: dict, n_bootstrap: int = 1000, seed: 
 def compare(folders, *, unshadowed=None, shapes_dir=None) -> dict:
     """Everything `markdown` writes, from campaign folders (e.g. table1_cm_dm and
     table1_mm) and optionally an unshadowed rerun of some of their configurations."""
+    from meteorot_ros.shape_library.library import pooled_standard_spins
     from meteorot_ros.shape_library.sets import read_manifest
 
     from .report import campaign_summaries, load_campaign
@@ -198,10 +198,7 @@ def compare(folders, *, unshadowed=None, shapes_dir=None) -> dict:
     records = {r.name: {"b_over_a": r.b_over_a, "c_over_a": r.c_over_a,
                         "convexity": r.convexity, "windmill": r.windmill["diffuse_shadowed"]}
                for r in manifest.shapes}
-    # the pooled standard spin (shape_library/standard_spin.py), where the manifest has it
-    raw = json.loads((manifest.directory / "manifest.json").read_text())
-    pooled = {r["name"]: r["pooled_standard_spin"] for r in raw["shapes"]
-              if "pooled_standard_spin" in r}
+    pooled = pooled_standard_spins(manifest.directory)     # S4, where the manifest has it
     off = None
     if unshadowed is not None:
         _, _, off = load_campaign(unshadowed)

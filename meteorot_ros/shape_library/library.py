@@ -129,6 +129,14 @@ def select_matching_runs(reference: np.ndarray, candidates: np.ndarray,
     return [int(np.argmin(cost[slot, target_of[slot]])) for slot in range(slots)]
 
 
+def pooled_standard_spins(directory) -> dict[str, float]:
+    """{shape name: pooled standard spin S4 [Hz]} of a library manifest's shapes
+    that carry one (write_library(candidate_runs=...)); {} for older manifests."""
+    raw = json.loads((Path(directory) / _shapes.MANIFEST_NAME).read_text())
+    return {r["name"]: float(r["pooled_standard_spin"]) for r in raw["shapes"]
+            if "pooled_standard_spin" in r}
+
+
 def _record_runs(records: dict, key, seed: int, irregularity: float) -> list[float]:
     """The four standard-run spins of a candidate, from checked records."""
     record = records.get(key)
