@@ -117,15 +117,16 @@ def complete_prefix(frame):
     sample; the prefix is (a meteoroid's index does not depend on its cost)."""
     if frame.empty:
         return frame, {}
+    index = frame["index"].to_numpy()
     keep = np.ones(len(frame), dtype=bool)
     left_out = {}
     for configuration, rows in frame.groupby("configuration", sort=True).indices.items():
-        indices = np.sort(frame["index"].to_numpy()[rows])
+        indices = np.sort(index[rows])
         gaps = np.nonzero(indices != np.arange(len(indices)))[0]
         if len(gaps) == 0:
             continue
         first_missing = int(gaps[0])
-        beyond = rows[frame["index"].to_numpy()[rows] >= first_missing]
+        beyond = rows[index[rows] >= first_missing]
         keep[beyond] = False
         left_out[int(configuration)] = (first_missing, int(len(beyond)))
     return frame[keep].reset_index(drop=True), left_out
