@@ -6,11 +6,41 @@ DIR/results.parquet/ batch by batch with a progress bar (rate, ETA). A
 killed run resumes where it stopped on the next call with the same DIR.
 When every meteoroid is done the report (summary.json, table.md/.csv,
 figures) is written; see `meteorot report`.
+
+Ctrl-C (SIGINT) or SIGTERM (`kill PID`) stops the run: at once with
+--workers > 1 (the workers are killed), after the running ejection in this
+process otherwise. The batches that were running are discarded, every
+finished batch stays checkpointed, and the command says how many meteoroids
+are kept and exits with 128 + the signal's number (130, 143). Workers whose
+coordinator is killed outright (SIGKILL) exit at once too.
 """
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import sys
 from pathlib import Path
+
+
+class Stopped(KeyboardInterrupt):
+    """The campaign was stopped by signal `signum`."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def _stop_on_sigterm():
+    """SIGTERM raises `Stopped` in the main thread, as SIGINT raises KeyboardInterrupt."""
+    def handler(signum, frame):
+        raise Stopped(signum)
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def register(subparsers):
@@ -55,9 +85,18 @@ def run(args) -> int:
         raise ValueError(f"--batch-size must be >= 1, got {args.batch_size!r}")
     config = load_config(_resolve_config(args.config))
     out = Path(args.out) if args.out else Path("out") / config.name
-    result = run_campaign(config, out, per_config=args.per_config, workers=args.workers,
-                          scheduler=args.scheduler, progress=not args.no_progress,
-                          batch_size=args.batch_size, report=not args.no_report)
+    try:
+        with _stop_on_sigterm():
+            result = run_campaign(config, out, per_config=args.per_config,
+                                  workers=args.workers, scheduler=args.scheduler,
+                                  progress=not args.no_progress,
+                                  batch_size=args.batch_size, report=not args.no_report)
+    except KeyboardInterrupt as stop:
+        signum = getattr(stop, "signum", signal.SIGINT)
+        print(f"meteorot campaign: stopped by {signal.Signals(signum).name}: "
+              f"{_kept(config, out, args.per_config)} in {out}; the running batches were "
+              f"discarded; rerun the same command to resume", file=sys.stderr)
+        return 128 + int(signum)
     done = result.already_done + result.simulated
     print(f"campaign {config.name}: {done}/{result.total} meteoroids in {out} "
           f"({result.simulated} run now on {result.executor}, "
@@ -70,3 +109,15 @@ def run(args) -> int:
             print(f"  fit {interaction}: xi0 = {fit['xi0']:.4g}, beta = {fit['beta']:.4g} "
                   f"({fit['n_points']} configurations)")
     return 0
+
+
+def _kept(config, out: Path, per_config) -> str:
+    """'K of N meteoroids checkpointed' for the folder `out` of `config`."""
+    from meteorot_ros.population.results_store import ResultsStore
+    store = ResultsStore(out)
+    wanted = config.per_config if per_config is None else int(per_config)
+    if store.exists():
+        wanted = max(wanted, int(store.read_manifest().get("per_config", 0)))
+    done = store.completed() if store.exists() else {}
+    kept = sum(len({i for i in indices if i < wanted}) for indices in done.values())
+    return f"{kept} of {len(config.configurations()) * wanted} meteoroids checkpointed"

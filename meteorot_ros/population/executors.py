@@ -4,17 +4,74 @@ Every executor calls `on_done(batch, rows)` in the coordinating process for
 each finished batch; only the coordinator writes results. `bounded_pool`
 is the one local process pool of the package (the campaign and the ROS
 simulator node both use it): spawned workers (never forked: a DDS
-participant must not be copied), a bounded number of tasks in flight, and
-pending work cancelled when the consumer stops early or fails.
+participant must not be copied), a bounded number of tasks in flight,
+pending work cancelled when the consumer stops early or fails, and workers
+that exit by themselves when the process that started them is gone (killed
+by SIGKILL, or by a signal it does not handle), instead of finishing a
+batch nobody will store.
 """
 
 from __future__ import annotations
 
+import os
+import signal
 import sys
+import threading
+import time
 from collections import deque
 
 from .config import CampaignConfig
 from .meteoroid import run_batch, worker_context
+
+
+PARENT_POLL = 0.5       # s: how often a worker looks whether its parent still lives
+PR_SET_PDEATHSIG = 1    # linux/prctl.h
+
+
+def _die_with_parent() -> bool:
+    """Ask Linux to SIGKILL this process when its parent dies; False elsewhere.
+
+    This works while a compiled kernel holds the GIL for a whole flight,
+    which the polling thread of `_watch_parent` cannot interrupt. (Linux
+    sends it when the thread that started the worker ends: `bounded_pool`
+    starts its workers in the thread that consumes it, which outlives them.)
+    """
+    if not sys.platform.startswith("linux"):
+        return False
+    import ctypes
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _watch_parent(parent: int) -> None:
+    """Exit this worker process soon after process `parent` is gone.
+
+    A dead parent's children are re-parented, so os.getppid() changes. The
+    worker's running task is abandoned: its results could no longer be
+    stored, and a resumed campaign reruns it. (Checked between bytecodes, so
+    only once the running compiled call returns: the fallback where
+    `_die_with_parent` is not available, and a check that the parent did not
+    die before it was set.)
+    """
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL)
+    os._exit(1)
+
+
+def _start_worker(parent: int, initializer, initargs) -> None:
+    # SIGINT and SIGTERM (a Ctrl-C or a `kill` of the process group) are the
+    # coordinator's to handle: it stops the workers itself (SIGKILL below),
+    # so a worker never dies half-way and turns the stop into a broken pool
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    _die_with_parent()
+    threading.Thread(target=_watch_parent, args=(parent,), name="meteorot-parent-watch",
+                     daemon=True).start()
+    if initializer is not None:
+        initializer(*initargs)
 
 
 def bounded_pool(function, tasks, workers: int, *, in_flight: int, ordered: bool,
@@ -24,7 +81,7 @@ def bounded_pool(function, tasks, workers: int, *, in_flight: int, ordered: bool
     At most `in_flight` tasks are submitted ahead of the consumer. `ordered`:
     results come in task order (else as they complete). Tasks not started
     when the consumer stops (an exception, or closing the generator) are
-    cancelled.
+    cancelled. Each worker exits by itself once this process is gone.
     """
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -32,7 +89,8 @@ def bounded_pool(function, tasks, workers: int, *, in_flight: int, ordered: bool
     todo = iter(tasks)
     pending = deque()                    # (future, key), in submission order
     with ProcessPoolExecutor(max_workers=workers, mp_context=context,
-                             initializer=initializer, initargs=initargs) as pool:
+                             initializer=_start_worker,
+                             initargs=(os.getpid(), initializer, initargs)) as pool:
         def fill():
             while len(pending) < in_flight:
                 item = next(todo, None)
@@ -57,16 +115,21 @@ def bounded_pool(function, tasks, workers: int, *, in_flight: int, ordered: bool
                     yield key, future.result()
                 fill()
         except BaseException:
-            for future, _ in pending:
-                future.cancel()
             # A running task cannot be cancelled, and leaving the `with` waits
-            # for it (a 1 mm batch runs for minutes): stop the worker processes,
-            # so an interrupt ends the run now. Their results were not yet
-            # checkpointed, so a resume reruns them. (concurrent.futures has
-            # no public way to stop its workers before Python 3.14.)
-            for process in list((getattr(pool, "_processes", None) or {}).values()):
-                process.terminate()
-            pool.shutdown(wait=False, cancel_futures=True)
+            # for it (a 1 mm batch runs for minutes): kill the worker processes
+            # (they ignore SIGTERM), so an interrupt ends the run now. Their
+            # results were not yet checkpointed, so a resume reruns them.
+            # (concurrent.futures has no public way to stop its workers before
+            # Python 3.14.) The pool then fails every pending future itself;
+            # cancelling them too would make its manager thread raise
+            # InvalidStateError on the cancelled ones.
+            processes = list((getattr(pool, "_processes", None) or {}).values())
+            for process in processes:
+                process.kill()
+            if not processes:
+                for future, _ in pending:
+                    future.cancel()
+            pool.shutdown(wait=False, cancel_futures=not processes)
             raise
 
 

@@ -1,0 +1,192 @@
+"""Stopping `meteorot campaign` with a signal (population/executors, cli/campaign).
+
+A real campaign runs in its own process group with 2 workers: 1 cm
+meteoroids that finish in a second or two and 1 mm meteoroids whose flights
+(to 100 Rc at rtol 1e-8: each one compiled call that holds the GIL) run for
+far longer than the test waits (without the workers' parent-death signal
+they outlived a killed coordinator by 13 s here). Once some 1 cm
+batches are checkpointed, the coordinator (or its whole group) is signalled.
+What must hold: the command ends within seconds, not after the running
+flights; it says how many meteoroids are checkpointed, and that number is
+what the folder holds; no worker outlives it; the folder resumes.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+
+from meteorot_ros.population.campaign import run_campaign
+from meteorot_ros.population.config_file import load_config
+from meteorot_ros.population.results_store import RESULTS_DIR
+
+REPO = Path(__file__).resolve().parents[2]
+STOP_WITHIN = 15.0      # s from the signal to the command's exit (a 1 mm flight: minutes)
+
+
+@pytest.fixture(scope="module")
+def library(tmp_path_factory):
+    from meteorot_ros.shape_library.reference_bodies import perturbed_icosphere_mesh
+    root = tmp_path_factory.mktemp("signal-shapes")
+    for k, name in enumerate(("clay", "fragments", "gravel")):
+        (root / name).mkdir()
+        perturbed_icosphere_mesh(seed=k, subdivisions=2).export(root / name / f"{name}.stl")
+    return root, tmp_path_factory.mktemp("signal-tables")
+
+
+def _campaign_file(library, sizes) -> Path:
+    root, tables = library
+    raw = {
+        "name": "signals", "seed": 5, "per_config": 40,
+        "gas_models": ["M2002-050"], "interactions": ["diffuse"],
+        "sizes": sizes, "shapes": {"directory": str(root)},
+        "integrator": {"rtol": 1e-8, "outer_radius": 100.0},
+        "table_cache": str(tables),
+    }
+    path = root / f"signals-{len(sizes)}.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+@pytest.fixture(scope="module")
+def campaign_file(library):
+    """1 cm and 1 mm: finished batches while long flights run."""
+    return _campaign_file(library, [0.01, 0.001])
+
+
+def _workers(pid: int) -> list[int]:
+    """The multiprocessing workers among the children of process `pid`."""
+    found = []
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            children = (task / "children").read_text().split()
+        except OSError:
+            continue
+        for child in map(int, children):
+            try:
+                command = Path(f"/proc/{child}/cmdline").read_bytes()
+            except OSError:
+                continue
+            if b"multiprocessing" in command and b"resource_tracker" not in command:
+                found.append(child)
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def _start(campaign_file, out):
+    env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    # a shell's background job starts with SIGINT ignored: give the campaign
+    # the default, as a terminal does
+    return subprocess.Popen(
+        [sys.executable, "-m", "meteorot_ros.cli", "campaign", str(campaign_file),
+         "--workers", "2", "--batch-size", "1", "--no-progress", "--out", str(out)],
+        env=env, cwd=REPO, start_new_session=True, stderr=subprocess.PIPE,
+        stdout=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+
+
+def _wait_for_parts(proc, out, count: int) -> list[int]:
+    """Wait until `count` part files exist and both workers run; their pids."""
+    results = out / RESULTS_DIR
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None:
+        workers = _workers(proc.pid)
+        if len(workers) == 2 and results.is_dir() and \
+                len(list(results.glob("part-*.parquet"))) >= count:
+            return workers
+        time.sleep(0.05)
+    proc.kill()
+    raise AssertionError(f"the campaign did not get going: {proc.communicate()}")
+
+
+def _cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _wait_gone(pids, within: float) -> list[int]:
+    deadline = time.monotonic() + within
+    while time.monotonic() < deadline and any(map(_alive, pids)):
+        time.sleep(0.05)
+    return [p for p in pids if _alive(p)]
+
+
+@pytest.mark.parametrize("signum, whole_group", [
+    (signal.SIGTERM, False),          # kill PID
+    (signal.SIGTERM, True),           # a service manager stopping the group
+    (signal.SIGINT, True),            # Ctrl-C in a terminal
+])
+def test_a_signal_stops_the_campaign_at_once_and_keeps_every_finished_batch(
+        campaign_file, tmp_path, signum, whole_group):
+    out = tmp_path / "run"
+    proc = _start(campaign_file, out)
+    try:
+        workers = _wait_for_parts(proc, out, 3)
+        signalled = time.monotonic()
+        if whole_group:
+            os.killpg(proc.pid, signum)
+        else:
+            os.kill(proc.pid, signum)
+        stdout, stderr = proc.communicate(timeout=120)
+        took = time.monotonic() - signalled
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 128 + signum, stderr
+    assert took < STOP_WITHIN, f"took {took:.1f} s to stop"
+    assert not _wait_gone(workers, 2.0), "a worker outlived the campaign"
+    assert "Traceback" not in stderr, stderr
+    parts = sorted((out / RESULTS_DIR).glob("part-*.parquet"))
+    name = signal.Signals(signum).name
+    assert f"stopped by {name}: {len(parts)} of 80 meteoroids checkpointed in {out}" in stderr
+    assert "rerun the same command to resume" in stderr
+    assert 3 <= len(parts) < 80
+    assert all(len(pd.read_parquet(p)) == 1 for p in parts)
+    # the lock is free and the folder is this campaign's: a resume plans the rest
+    again = run_campaign(load_config(campaign_file), out, batch_size=1, progress=False,
+                         report=False, stop_after_batches=0)
+    assert again.already_done == len(parts) and again.simulated == 0
+
+
+def test_workers_exit_at_once_when_their_coordinator_is_killed(library, tmp_path):
+    # SIGKILL cannot be handled. The workers are killed in the middle of their
+    # first 1 mm flight (past their start-up, by their CPU time), a compiled
+    # call of tens of seconds that holds the GIL: they must not go on
+    # computing batches nobody will store
+    out = tmp_path / "run"
+    proc = _start(_campaign_file(library, [0.001]), out)
+    try:
+        deadline = time.monotonic() + 300
+        workers = []
+        while time.monotonic() < deadline and proc.poll() is None:
+            workers = _workers(proc.pid)
+            if len(workers) == 2 and min(map(_cpu_seconds, workers)) > 8.0:
+                break
+            time.sleep(0.1)
+        assert len(workers) == 2 and proc.poll() is None, proc.communicate()
+        assert not (out / RESULTS_DIR).is_dir() or \
+            not list((out / RESULTS_DIR).glob("part-*.parquet"))    # still in the first flights
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=60)      # not communicate(): the workers hold its pipes open
+        assert not _wait_gone(workers, 5.0), "a worker outlived its killed coordinator"
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        for pid in _workers(proc.pid):
+            os.kill(pid, signal.SIGKILL)
+    assert proc.returncode == -signal.SIGKILL
