@@ -79,9 +79,10 @@ def bounded_pool(function, tasks, workers: int, *, in_flight: int, ordered: bool
     """Yield (key, function(*args)) for the (key, args) of `tasks` on `workers` processes.
 
     At most `in_flight` tasks are submitted ahead of the consumer. `ordered`:
-    results come in task order (else as they complete). Tasks not started
-    when the consumer stops (an exception, or closing the generator) are
-    cancelled. Each worker exits by itself once this process is gone.
+    results come in task order (else as they complete). When the consumer
+    stops (an exception, or closing the generator) the workers are killed:
+    running tasks are abandoned, tasks not started never run. Each worker
+    exits by itself once this process is gone.
     """
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
