@@ -7,9 +7,9 @@ killed run resumes where it stopped on the next call with the same DIR.
 When every meteoroid is done the report (summary.json, table.md/.csv,
 figures) is written; see `meteorot report`.
 
-Ctrl-C (SIGINT) or SIGTERM (`kill PID`) stops the run: at once with
---workers > 1 (the workers are killed), after the running ejection in this
-process otherwise. The batches that were running are discarded, every
+Ctrl-C (SIGINT) or SIGTERM (`kill PID`) stops the run at once: the
+workers are killed, and a serial run stops within one compiled call of a
+flight (`physics.ejection.CHUNK_STEPS` steps). The batches that were running are discarded, every
 finished batch stays checkpointed, and the command says how many meteoroids
 are kept and exits with 128 + the signal's number (130, 143). Workers whose
 coordinator is killed outright (SIGKILL) exit at once too.

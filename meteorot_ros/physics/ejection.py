@@ -209,12 +209,20 @@ def _outcome(status: int, t: float, settings: IntegratorSettings) -> Optional[Ou
     return None
 
 
+CHUNK_STEPS = 100_000   # accepted steps per compiled call (well under a second)
+
+
 def _fly(y, params, settings, outer, atol, rtol, sample_interval, on_sample):
     """Integrate a lifted-off flight in segments; returns (t, steps, outcome).
 
     With method "splitting", DOP853 flies up to splitting_radius Rc (its
     outer-radius stop locates the switch point), the splitting integrator
-    from there on.
+    from there on. Each compiled call makes at most CHUNK_STEPS steps and
+    the next one goes on from exactly where it stopped (the step size, the
+    cached derivative or table values carry over), so the chunking never
+    changes the trajectory; between calls Python sees signals (Ctrl-C stops
+    a serial campaign within a chunk, not after a 1 mm flight of minutes)
+    and other threads get the GIL.
     """
     t, steps = 0.0, 0
     h, lifted = settings.initial_step, False
@@ -232,19 +240,22 @@ def _fly(y, params, settings, outer, atol, rtol, sample_interval, on_sample):
         # limit is a hard stop
         soft = next_sample < settings.max_time
         t_stop = next_sample if soft else settings.max_time
+        step_limit = min(settings.max_steps, steps + CHUNK_STEPS)
         if split:
             status, t, steps, lifted = splitting.split_segment(
-                y, cache, split_fresh, t, t_stop, soft, steps, settings.max_steps, outer,
+                y, cache, split_fresh, t, t_stop, soft, steps, step_limit, outer,
                 lifted, float(settings.steps_per_rotation), *params.args())
             split_fresh = False
         else:
             status, t, h, steps, lifted = dynamics.integrate_segment(
-                y, derivative, steps == 0, t, h, t_stop, soft, steps, settings.max_steps,
+                y, derivative, steps == 0, t, h, t_stop, soft, steps, step_limit,
                 min(outer, switch), lifted, atol, rtol,
                 dynamics.RK_A, dynamics.RK_B, dynamics.RK_C, dynamics.RK_E3, dynamics.RK_E5,
                 *params.args())
             if status == dynamics.REACHED_OUTER and switch < outer:
                 split, status, lifted = True, dynamics.SEGMENT_END, True
+        if status == dynamics.STEP_LIMIT and steps < settings.max_steps:
+            continue                  # a chunk ended: go on from the same state
         while next_sample <= t:
             next_sample += interval
         outcome = _outcome(status, t, settings)

@@ -52,9 +52,9 @@ def _watch_parent(parent: int) -> None:
     A dead parent's children are re-parented, so os.getppid() changes. The
     worker's running task is abandoned: its results could no longer be
     stored, and a resumed campaign reruns it. (Checked between bytecodes, so
-    only once the running compiled call returns: the fallback where
-    `_die_with_parent` is not available, and a check that the parent did not
-    die before it was set.)
+    once the running compiled call of at most `ejection.CHUNK_STEPS` steps
+    returns: the fallback where `_die_with_parent` is not available, and a
+    check that the parent did not die before it was set.)
     """
     while os.getppid() == parent:
         time.sleep(PARENT_POLL)

@@ -176,6 +176,26 @@ def test_sampling_does_not_perturb_the_flight(rock):
     assert np.linalg.norm(last.force) > 0 and np.linalg.norm(last.torque) > 0
 
 
+@pytest.mark.parametrize("method", ["dop853", "splitting"])
+def test_cutting_a_flight_into_compiled_calls_does_not_perturb_it(rock, monkeypatch, method):
+    # a flight runs as compiled calls of at most CHUNK_STEPS steps, so that a
+    # signal is seen within one; cut every 7 steps it must come out the same,
+    # bit for bit, as in one call
+    from meteorot_ros.physics import ejection
+    gas = gas_model("M2002-050")
+    attitude = random_attitude(np.random.default_rng(7))
+    settings = IntegratorSettings(method=method, max_time=3000.0)
+    whole = eject(rock, ENCKE, gas, "diffuse", Release(1.0), attitude, settings=settings)
+    assert 70 < whole.steps < ejection.CHUNK_STEPS
+    monkeypatch.setattr(ejection, "CHUNK_STEPS", 7)
+    cut = eject(rock, ENCKE, gas, "diffuse", Release(1.0), attitude, settings=settings)
+    assert without_wall_time(cut) == without_wall_time(whole)
+    # and a step limit that is not a multiple of the chunk still ends the flight there
+    limited = eject(rock, ENCKE, gas, "diffuse", Release(1.0), attitude,
+                    settings=dataclasses.replace(settings, max_steps=30))
+    assert limited.outcome == Outcome.STEP_LIMIT.value and limited.steps == 30
+
+
 def test_final_state_row_round_trip(rock):
     state = eject(rock, ENCKE, gas_model("M2002-050"), "diffuse", Release(1.0, 30.0),
                   random_attitude(np.random.default_rng(1)), meteoroid_id=4, seed=1,

@@ -4,7 +4,9 @@ A real campaign runs in its own process group with 2 workers: 1 cm
 meteoroids that finish in a second or two and 1 mm meteoroids whose flights
 (to 100 Rc at rtol 1e-8: each one compiled call that holds the GIL) run for
 far longer than the test waits (without the workers' parent-death signal
-they outlived a killed coordinator by 13 s here). Once some 1 cm
+they outlived a killed coordinator by 13 s here). A serial run is
+signalled in the middle of a 1 mm flight to 300 Rc (without the chunked
+compiled calls of `physics.ejection` it stopped only after 24 s). Once some 1 cm
 batches are checkpointed, the coordinator (or its whole group) is signalled.
 What must hold: the command ends within seconds, not after the running
 flights; it says how many meteoroids are checkpointed, and that number is
@@ -42,16 +44,16 @@ def library(tmp_path_factory):
     return root, tmp_path_factory.mktemp("signal-tables")
 
 
-def _campaign_file(library, sizes) -> Path:
+def _campaign_file(library, sizes, outer_radius=100.0) -> Path:
     root, tables = library
     raw = {
         "name": "signals", "seed": 5, "per_config": 40,
         "gas_models": ["M2002-050"], "interactions": ["diffuse"],
         "sizes": sizes, "shapes": {"directory": str(root)},
-        "integrator": {"rtol": 1e-8, "outer_radius": 100.0},
+        "integrator": {"rtol": 1e-8, "outer_radius": outer_radius},
         "table_cache": str(tables),
     }
-    path = root / f"signals-{len(sizes)}.yaml"
+    path = root / f"signals-{len(sizes)}-{outer_radius:g}.yaml"
     path.write_text(yaml.safe_dump(raw))
     return path
 
@@ -88,25 +90,25 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
-def _start(campaign_file, out):
+def _start(campaign_file, out, workers=2):
     env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     # a shell's background job starts with SIGINT ignored: give the campaign
     # the default, as a terminal does
     return subprocess.Popen(
         [sys.executable, "-m", "meteorot_ros.cli", "campaign", str(campaign_file),
-         "--workers", "2", "--batch-size", "1", "--no-progress", "--out", str(out)],
+         "--workers", str(workers), "--batch-size", "1", "--no-progress", "--out", str(out)],
         env=env, cwd=REPO, start_new_session=True, stderr=subprocess.PIPE,
         stdout=subprocess.PIPE, text=True,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
-def _wait_for_parts(proc, out, count: int) -> list[int]:
-    """Wait until `count` part files exist and both workers run; their pids."""
+def _wait_for_parts(proc, out, count: int, workers_wanted=2) -> list[int]:
+    """Wait until `count` part files exist and the workers run; their pids."""
     results = out / RESULTS_DIR
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and proc.poll() is None:
         workers = _workers(proc.pid)
-        if len(workers) == 2 and results.is_dir() and \
+        if len(workers) == workers_wanted and results.is_dir() and \
                 len(list(results.glob("part-*.parquet"))) >= count:
             return workers
         time.sleep(0.05)
@@ -126,17 +128,28 @@ def _wait_gone(pids, within: float) -> list[int]:
     return [p for p in pids if _alive(p)]
 
 
-@pytest.mark.parametrize("signum, whole_group", [
-    (signal.SIGTERM, False),          # kill PID
-    (signal.SIGTERM, True),           # a service manager stopping the group
-    (signal.SIGINT, True),            # Ctrl-C in a terminal
+@pytest.mark.parametrize("signum, whole_group, workers", [
+    (signal.SIGTERM, False, 2),       # kill PID
+    (signal.SIGTERM, True, 2),        # a service manager stopping the group
+    (signal.SIGINT, True, 2),         # Ctrl-C in a terminal
+    (signal.SIGINT, True, 1),         # a serial run: in the middle of a 1 mm flight
 ])
 def test_a_signal_stops_the_campaign_at_once_and_keeps_every_finished_batch(
-        campaign_file, tmp_path, signum, whole_group):
+        library, campaign_file, tmp_path, signum, whole_group, workers):
     out = tmp_path / "run"
-    proc = _start(campaign_file, out)
+    if workers == 1:
+        # 1 mm to 300 Rc: the first flight takes about 28 CPU-seconds here;
+        # signalled 8 CPU-seconds after the start (about 4 into the flight),
+        # the run stops within one chunk of compiled steps, not at its end
+        campaign_file = _campaign_file(library, [0.001], 300.0)
+    proc = _start(campaign_file, out, workers=workers)
     try:
-        workers = _wait_for_parts(proc, out, 3)
+        if workers > 1:
+            pids = _wait_for_parts(proc, out, 3)
+        else:
+            pids = []
+            while proc.poll() is None and _cpu_seconds(proc.pid) < 8.0:
+                time.sleep(0.05)
         signalled = time.monotonic()
         if whole_group:
             os.killpg(proc.pid, signum)
@@ -149,13 +162,15 @@ def test_a_signal_stops_the_campaign_at_once_and_keeps_every_finished_batch(
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 128 + signum, stderr
     assert took < STOP_WITHIN, f"took {took:.1f} s to stop"
-    assert not _wait_gone(workers, 2.0), "a worker outlived the campaign"
+    assert not _wait_gone(pids, 2.0), "a worker outlived the campaign"
     assert "Traceback" not in stderr, stderr
     parts = sorted((out / RESULTS_DIR).glob("part-*.parquet"))
     name = signal.Signals(signum).name
-    assert f"stopped by {name}: {len(parts)} of 80 meteoroids checkpointed in {out}" in stderr
+    wanted = 80 if workers > 1 else 40
+    assert f"stopped by {name}: {len(parts)} of {wanted} meteoroids checkpointed in {out}" \
+        in stderr
     assert "rerun the same command to resume" in stderr
-    assert 3 <= len(parts) < 80
+    assert (3 if workers > 1 else 0) <= len(parts) < wanted
     assert all(len(pd.read_parquet(p)) == 1 for p in parts)
     # the lock is free and the folder is this campaign's: a resume plans the rest
     again = run_campaign(load_config(campaign_file), out, batch_size=1, progress=False,
