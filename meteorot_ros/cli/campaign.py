@@ -78,7 +78,7 @@ def _resolve_config(name: str) -> Path:
 
 
 def run(args) -> int:
-    from meteorot_ros.population.campaign import run_campaign
+    from meteorot_ros.population.campaign import checkpointed, run_campaign
     from meteorot_ros.population.config_file import load_config
 
     if args.batch_size is not None and args.batch_size < 1:
@@ -93,8 +93,9 @@ def run(args) -> int:
                                   batch_size=args.batch_size, report=not args.no_report)
     except KeyboardInterrupt as stop:
         signum = getattr(stop, "signum", signal.SIGINT)
-        print(f"meteorot campaign: stopped by {signal.Signals(signum).name}: "
-              f"{_kept(config, out, args.per_config)} in {out}; the running batches were "
+        kept, wanted = checkpointed(config, out, args.per_config)
+        print(f"meteorot campaign: stopped by {signal.Signals(signum).name}: {kept} of "
+              f"{wanted} meteoroids checkpointed in {out}; the running batches were "
               f"discarded; rerun the same command to resume", file=sys.stderr)
         return 128 + int(signum)
     done = result.already_done + result.simulated
@@ -109,15 +110,3 @@ def run(args) -> int:
             print(f"  fit {interaction}: xi0 = {fit['xi0']:.4g}, beta = {fit['beta']:.4g} "
                   f"({fit['n_points']} configurations)")
     return 0
-
-
-def _kept(config, out: Path, per_config) -> str:
-    """'K of N meteoroids checkpointed' for the folder `out` of `config`."""
-    from meteorot_ros.population.results_store import ResultsStore
-    store = ResultsStore(out)
-    wanted = config.per_config if per_config is None else int(per_config)
-    if store.exists():
-        wanted = max(wanted, int(store.read_manifest().get("per_config", 0)))
-    done = store.completed() if store.exists() else {}
-    kept = sum(len({i for i in indices if i < wanted}) for indices in done.values())
-    return f"{kept} of {len(config.configurations()) * wanted} meteoroids checkpointed"

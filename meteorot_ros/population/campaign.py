@@ -69,6 +69,27 @@ def plan_batches(config: CampaignConfig, per_config: int, done: dict[int, set],
     return out
 
 
+def count_below(done: dict[int, set], per_config: int) -> int:
+    """How many of the meteoroids `done` (configuration -> indices) are below per_config."""
+    return sum(len({i for i in indices if i < per_config}) for indices in done.values())
+
+
+def checkpointed(config: CampaignConfig, out_dir, per_config: int | None = None
+                 ) -> tuple[int, int]:
+    """(meteoroids checkpointed in out_dir, meteoroids the campaign there wants).
+
+    The wanted number per configuration is the larger of `per_config` (default
+    the file's) and the folder's, as `run_campaign` records it.
+    """
+    store = ResultsStore(out_dir)
+    wanted = config.per_config if per_config is None else int(per_config)
+    done = {}
+    if store.exists():
+        wanted = max(wanted, int(store.read_manifest().get("per_config", 0)))
+        done = store.completed()
+    return count_below(done, wanted), len(config.configurations()) * wanted
+
+
 def auto_batch_size(missing: int, workers: int) -> int:
     return int(max(1, min(MAX_BATCH, math.ceil(missing / max(1, 8 * workers)))))
 
@@ -171,7 +192,7 @@ def run_campaign(config: CampaignConfig, out_dir, *, per_config: int | None = No
         store.clean_temporaries()
         done = store.completed()
         total = len(config.configurations()) * per_config
-        already = sum(len({i for i in s if i < per_config}) for s in done.values())
+        already = count_below(done, per_config)
         size = batch_size or config.batch_size or auto_batch_size(total - already, workers)
         batches = plan_batches(config, per_config, done, size)[:stop_after_batches]
         executor = ("dask" if scheduler else "processes" if workers > 1 else "serial")
