@@ -36,18 +36,6 @@ CONFIG_DIR = REPO / "config"
 
 
 @pytest.fixture(scope="session")
-def library(tmp_path_factory):
-    from meteorot_ros.shape_library.reference_bodies import perturbed_icosphere_mesh
-    root = tmp_path_factory.mktemp("shapes")
-    for k, name in enumerate(("clay", "fragments", "gravel")):
-        (root / name).mkdir()
-        for j in range(2):
-            perturbed_icosphere_mesh(seed=10 * k + j, subdivisions=2).export(
-                root / name / f"{name}{j}.stl")
-    return root
-
-
-@pytest.fixture(scope="session")
 def small_raw(library, tmp_path_factory):
     """A small campaign mapping: 2 configurations x 6 meteoroids of 1 cm."""
     return {

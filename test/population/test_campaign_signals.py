@@ -35,12 +35,9 @@ STOP_WITHIN = 15.0      # s from the signal to the command's exit (a 1 mm flight
 
 
 @pytest.fixture(scope="module")
-def library(tmp_path_factory):
-    from meteorot_ros.shape_library.reference_bodies import perturbed_icosphere_mesh
-    root = tmp_path_factory.mktemp("signal-shapes")
-    for k, name in enumerate(("clay", "fragments", "gravel")):
-        (root / name).mkdir()
-        perturbed_icosphere_mesh(seed=k, subdivisions=2).export(root / name / f"{name}.stl")
+def signal_library(tmp_path_factory, write_library):
+    """One shape per set (seeds 0, 1, 2), and a table cache of its own."""
+    root = write_library(tmp_path_factory.mktemp("signal-shapes"), [(0,), (1,), (2,)])
     return root, tmp_path_factory.mktemp("signal-tables")
 
 
@@ -59,9 +56,9 @@ def _campaign_file(library, sizes, outer_radius=100.0) -> Path:
 
 
 @pytest.fixture(scope="module")
-def campaign_file(library):
+def campaign_file(signal_library):
     """1 cm and 1 mm: finished batches while long flights run."""
-    return _campaign_file(library, [0.01, 0.001])
+    return _campaign_file(signal_library, [0.01, 0.001])
 
 
 def _workers(pid: int) -> list[int]:
@@ -135,13 +132,13 @@ def _wait_gone(pids, within: float) -> list[int]:
     (signal.SIGINT, True, 1),         # a serial run: in the middle of a 1 mm flight
 ])
 def test_a_signal_stops_the_campaign_at_once_and_keeps_every_finished_batch(
-        library, campaign_file, tmp_path, signum, whole_group, workers):
+        signal_library, campaign_file, tmp_path, signum, whole_group, workers):
     out = tmp_path / "run"
     if workers == 1:
         # 1 mm to 300 Rc: the first flight takes about 28 CPU-seconds here;
         # signalled 8 CPU-seconds after the start (about 4 into the flight),
         # the run stops within one chunk of compiled steps, not at its end
-        campaign_file = _campaign_file(library, [0.001], 300.0)
+        campaign_file = _campaign_file(signal_library, [0.001], 300.0)
     proc = _start(campaign_file, out, workers=workers)
     try:
         if workers > 1:
@@ -178,13 +175,13 @@ def test_a_signal_stops_the_campaign_at_once_and_keeps_every_finished_batch(
     assert again.already_done == len(parts) and again.simulated == 0
 
 
-def test_workers_exit_at_once_when_their_coordinator_is_killed(library, tmp_path):
+def test_workers_exit_at_once_when_their_coordinator_is_killed(signal_library, tmp_path):
     # SIGKILL cannot be handled. The workers are killed in the middle of their
     # first 1 mm flight (past their start-up, by their CPU time), a compiled
     # call of tens of seconds that holds the GIL: they must not go on
     # computing batches nobody will store
     out = tmp_path / "run"
-    proc = _start(_campaign_file(library, [0.001]), out)
+    proc = _start(_campaign_file(signal_library, [0.001]), out)
     try:
         deadline = time.monotonic() + 300
         workers = []
