@@ -53,7 +53,7 @@ def leg_split(y, params, outer, n):
     from meteorot_ros.physics import dynamics, splitting
     status, t, steps, _ = splitting.split_segment(
         y, np.empty(splitting.CACHE_SIZE), True, 0.0, 1e9, True, 0, 10 ** 10, outer, True,
-        float(n), *params.args())
+        float(n), 0.0, 0.0, *params.args())
     assert status == dynamics.REACHED_OUTER, status
     return steps
 

@@ -48,10 +48,13 @@ class IntegratorSettings:
     principal_tolerance: float = PRINCIPAL_TOLERANCE
     # opt-in (issue 12): "splitting" flies DOP853 up to splitting_radius (in Rc),
     # then the splitting integrator of `splitting` with steps_per_rotation steps
-    # per rotation; the two splitting fields are unused with "dop853"
+    # per rotation; with surface_steps_per_rotation > 0 the splitting flies from
+    # the surface instead, with that many steps per rotation inside
+    # splitting_radius; the splitting fields are unused with "dop853"
     method: str = "dop853"
     splitting_radius: float = 1.3
     steps_per_rotation: float = 5.0
+    surface_steps_per_rotation: float = 0.0
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -64,10 +67,13 @@ class IntegratorSettings:
                   ("principal_tolerance", self.principal_tolerance, 0.0, 0.5),
                   ("splitting_radius", self.splitting_radius, 0.0, 1e3),
                   ("steps_per_rotation", self.steps_per_rotation, 1.0, 1e6))
+        if self.surface_steps_per_rotation != 0.0:      # 0: DOP853 inside splitting_radius
+            checks += (("surface_steps_per_rotation", self.surface_steps_per_rotation, 1.0, 1e6),)
         for name, value, low, high in checks:
             if not (isinstance(value, (int, float)) and not isinstance(value, bool)
                     and math.isfinite(value) and low < value <= high):
-                hint = ""
+                hint = (" or 0 (DOP853 inside splitting_radius)"
+                        if name == "surface_steps_per_rotation" else "")
                 if isinstance(value, str):
                     # YAML 1.1 reads 1e-6 (no decimal point) as a string
                     hint = " (a string: in YAML write a number with a decimal point, e.g. 1.0e-6)"
@@ -229,9 +235,12 @@ def _fly(y, params, settings, outer, atol, rtol, sample_interval, on_sample):
     interval = sample_interval if on_sample is not None and sample_interval else math.inf
     derivative = np.empty(dynamics.STATE_SIZE)
     cache = np.empty(splitting.CACHE_SIZE)
-    switch = math.inf
+    switch, near = math.inf, 0.0
     if settings.method == "splitting":
         switch = max(settings.splitting_radius * params.nucleus_radius, params.nucleus_radius)
+        if settings.surface_steps_per_rotation > 0.0:
+            # splitting from the surface, with its own step count inside the switch
+            switch, near = params.nucleus_radius, switch
     split, split_fresh = switch <= params.nucleus_radius, True
     next_sample, outcome = interval, None
     while outcome is None:
@@ -244,7 +253,8 @@ def _fly(y, params, settings, outer, atol, rtol, sample_interval, on_sample):
         if split:
             status, t, steps, lifted = splitting.split_segment(
                 y, cache, split_fresh, t, t_stop, soft, steps, step_limit, outer,
-                lifted, float(settings.steps_per_rotation), *params.args())
+                lifted, float(settings.steps_per_rotation), near,
+                float(settings.surface_steps_per_rotation), *params.args())
             split_fresh = False
         else:
             status, t, h, steps, lifted = dynamics.integrate_segment(

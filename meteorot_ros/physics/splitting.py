@@ -309,9 +309,13 @@ def _locate_crossing(y, cache, h_step, z_new, outer_radius, y_try, cache_try, ma
 
 @njit(cache=True)
 def split_segment(y, cache, fresh, t, t_stop, soft_stop, steps, max_steps, outer_radius,
-                  lifted_off, steps_per_rotation, table, column, size, mass, inertia, mu,
+                  lifted_off, steps_per_rotation, near_radius, near_steps_per_rotation,
+                  table, column, size, mass, inertia, mu,
                   nucleus_radius, production_flux, u_max, speed, log_density):
     """Advance y (in place) from t towards t_stop with splitting steps.
+
+    A step that starts inside near_radius (m) takes near_steps_per_rotation
+    steps per rotation, one beyond it steps_per_rotation.
 
     The same contract as `dynamics.integrate_segment` (soft stop: end after the
     first step at or beyond t_stop; otherwise land on t_stop; stop at the outer
@@ -332,7 +336,8 @@ def split_segment(y, cache, fresh, t, t_stop, soft_stop, steps, max_steps, outer
             return SEGMENT_END, t, steps, lifted_off
         if steps >= max_steps:
             return STEP_LIMIT, t, steps, lifted_off
-        h = step_size(y, cache, steps_per_rotation, mass, inertia)
+        per_rotation = near_steps_per_rotation if cache[12] < near_radius else steps_per_rotation
+        h = step_size(y, cache, per_rotation, mass, inertia)
         last = False
         if not soft_stop and t + h * (1.0 + 1e-9) >= t_stop:
             h = t_stop - t

@@ -43,7 +43,7 @@ def fly(y, params, t_stop, steps_per_rotation):
     cache = np.empty(splitting.CACHE_SIZE)
     status, t, steps, _ = splitting.split_segment(
         y, cache, True, 0.0, t_stop, False, 0, 10 ** 9, 1e12, True, float(steps_per_rotation),
-        *params.args())
+        0.0, 0.0, *params.args())
     assert status == dynamics.SEGMENT_END and t == t_stop
     return steps
 
@@ -150,17 +150,20 @@ def without_wall_time(final):
 
 
 SPLIT = IntegratorSettings(method="splitting")
+# splitting from the surface: 10 steps per rotation inside 1.3 Rc, 5 beyond
+GRADED = IntegratorSettings(method="splitting", surface_steps_per_rotation=10.0)
 
 
-def test_splitting_flight_is_reproducible_and_sampling_does_not_perturb_it(rock):
+@pytest.mark.parametrize("settings", [SPLIT, GRADED], ids=["from-1.3-Rc", "graded"])
+def test_splitting_flight_is_reproducible_and_sampling_does_not_perturb_it(rock, settings):
     gas = gas_model("M2002-050")
     attitude = random_attitude(np.random.default_rng(3))
-    runs = [eject(rock, ENCKE, gas, "diffuse", Release(1.0), attitude, settings=SPLIT)
+    runs = [eject(rock, ENCKE, gas, "diffuse", Release(1.0), attitude, settings=settings)
             for _ in range(2)]
     assert runs[0].outcome == "ejected"
     assert without_wall_time(runs[0]) == without_wall_time(runs[1])
     samples = []
-    sampled = eject(rock, ENCKE, gas, "diffuse", Release(1.0), attitude, settings=SPLIT,
+    sampled = eject(rock, ENCKE, gas, "diffuse", Release(1.0), attitude, settings=settings,
                     sample_interval=200.0, on_sample=samples.append)
     assert without_wall_time(sampled) == without_wall_time(runs[0])
     assert len(samples) > 5
@@ -179,6 +182,50 @@ def test_radial_sphere_matches_1d_quadrature(radius):
     assert final.ejection_velocity == pytest.approx(speed, rel=5e-3)
     assert final.flight_time == pytest.approx(flight_time, rel=5e-3)
     assert final.final_z == pytest.approx(25 * ENCKE.radius, rel=1e-9)
+
+
+def test_surface_steps_per_rotation_applies_inside_splitting_radius_only(rock):
+    """Graded splitting flies from the surface: with equal step counts inside and
+    beyond the radius it is the splitting from 1 Rc, bit for bit; a finer count
+    inside changes the flight; the count inside is the one used near the surface
+    (a flight with the fine count everywhere takes the same first steps)."""
+    gas = gas_model("M2002-050")
+    attitude = random_attitude(np.random.default_rng(5))
+
+    def fly(**overrides):
+        return eject(rock, ENCKE, gas, "diffuse", Release(1.0), attitude,
+                     settings=IntegratorSettings(method="splitting", **overrides))
+    throughout = fly(splitting_radius=1.0)
+    same = fly(splitting_radius=1.3, surface_steps_per_rotation=5.0)
+    assert without_wall_time(same) == without_wall_time(throughout)
+    graded = fly(splitting_radius=1.3, surface_steps_per_rotation=10.0)
+    assert graded.outcome == "ejected"
+    assert graded.spin_frequency != throughout.spin_frequency
+    inside = dict(outer_radius=1.2, splitting_radius=1.0, steps_per_rotation=10.0)
+    assert without_wall_time(fly(**{**inside, "splitting_radius": 1.3,
+                                    "surface_steps_per_rotation": 10.0, "steps_per_rotation": 5.0})
+                             ) == without_wall_time(fly(**inside))
+
+
+def test_the_step_count_beyond_the_near_radius_is_the_far_one():
+    """split_segment from 2 Rc: a near radius of 1.3 Rc with 50 steps per rotation
+    inside it leaves the flight at 5 steps per rotation, bit for bit; a near
+    radius beyond the start makes it take 50 (10x the steps)."""
+    params = constant_parameters(torque=(0.0, 0.0, 1e-9))
+
+    def run(near_radius, near_steps):
+        y = state((0.0, 0.3, 1.0))
+        cache = np.empty(splitting.CACHE_SIZE)
+        status, t, steps, _ = splitting.split_segment(
+            y, cache, True, 0.0, 200.0, False, 0, 10 ** 9, 1e12, True, 5.0, near_radius,
+            near_steps, *params.args())
+        assert status == dynamics.SEGMENT_END and t == 200.0
+        return y, steps
+    far, far_steps = run(0.0, 0.0)
+    y, steps = run(1.3 * ENCKE.radius, 50.0)
+    assert steps == far_steps and np.array_equal(y, far)
+    _, near_steps = run(3.0 * ENCKE.radius, 50.0)
+    assert near_steps == pytest.approx(10 * far_steps, rel=0.01)
 
 
 def test_splitting_flights_are_close_to_dop853(rock):
@@ -205,6 +252,10 @@ def test_default_method_is_dop853_and_settings_are_checked():
         IntegratorSettings(method="rk4")
     with pytest.raises(ValueError, match="steps_per_rotation"):
         IntegratorSettings(method="splitting", steps_per_rotation=0.5)
+    assert IntegratorSettings().surface_steps_per_rotation == 0.0
+    for bad in (0.5, -2.0, math.nan):
+        with pytest.raises(ValueError, match=f"surface_steps_per_rotation.*{bad!r}"):
+            IntegratorSettings(method="splitting", surface_steps_per_rotation=bad)
 
 
 def test_step_and_time_limits_are_reported_by_the_splitting_kernel():

@@ -344,7 +344,8 @@ def test_fingerprint_holds_the_resolved_integrator_settings(small_raw, monkeypat
     assert set(before["integrator"]) == {"rtol", "outer_radius", "max_steps", "max_time",
                                          "initial_step", "table_resolution",
                                          "principal_tolerance", "method",
-                                         "splitting_radius", "steps_per_rotation"}
+                                         "splitting_radius", "steps_per_rotation",
+                                         "surface_steps_per_rotation"}
     assert before["kernel"].keys() == {"dynamics", "direction_table"}
     default = IntegratorSettings().rtol
     _patch_default_rtol(monkeypatch, default / 10)
