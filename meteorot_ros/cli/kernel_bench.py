@@ -93,12 +93,30 @@ def _paired(rows, name):
     dt = get(name, "tumbling_angle") - get("ref", "tumbling_angle")
     ks = {f: float(ks_2samp(get(name, f), get("ref", f)).pvalue)
           for f in ("spin_frequency", "ejection_velocity", "tumbling_angle", "l_flow_angle")}
-    return {"n": len(ok), "mean_log10_f": float(lf.mean()),
-            "se_log10_f": float(lf.std(ddof=1) / math.sqrt(len(lf))),
-            "median_abs_log10_f": float(np.median(np.abs(lf))),
-            "mean_dv": float(dv.mean()), "max_abs_dv": float(np.abs(dv).max()),
-            "mean_dtumble": float(dt.mean()), "mean_abs_dtumble": float(np.abs(dt).mean()),
-            "ks_p": ks}
+    se = lambda x: float(x.std(ddof=1) / math.sqrt(len(x)))
+    paired = {"n": len(ok), "mean_log10_f": float(lf.mean()), "se_log10_f": se(lf),
+              "median_abs_log10_f": float(np.median(np.abs(lf))),
+              "mean_dv": float(dv.mean()), "se_dv": se(dv), "median_dv": float(np.median(dv)),
+              "max_abs_dv": float(np.abs(dv).max()),
+              "mean_dtumble": float(dt.mean()), "se_dtumble": se(dt),
+              "mean_abs_dtumble": float(np.abs(dt).mean()), "ks_p": ks}
+    paired["criteria"] = criteria(paired)
+    return paired
+
+
+# issue 12, must-show 2: the paired population test of a new kernel
+BOUNDS = {"log10_f": 0.02, "log10_f_se": 3.0, "dv": 0.005, "dtumble": 0.3, "ks_p": 0.01}
+
+
+def criteria(paired: dict) -> dict:
+    """Each bound of the paired test, met (True) or not: mean log10(f / f_ref) within
+    3 standard errors of zero and under 0.02 in size; mean v_ej / v_ref - 1 within
+    0.5 %; mean tumbling difference within 0.3 deg; every KS p above 0.01."""
+    m, se = paired["mean_log10_f"], paired["se_log10_f"]
+    return {"log10_f": bool(abs(m) <= BOUNDS["log10_f_se"] * se and abs(m) < BOUNDS["log10_f"]),
+            "v_ej": bool(abs(paired["mean_dv"]) <= BOUNDS["dv"]),
+            "tumbling": bool(abs(paired["mean_dtumble"]) <= BOUNDS["dtumble"]),
+            "ks": bool(min(paired["ks_p"].values()) > BOUNDS["ks_p"])}
 
 
 def summarise(rows, methods, yardstick):
@@ -135,6 +153,9 @@ def format_summary(summary, yardstick, methods):
                          f"{p['mean_abs_dtumble']:.2f}); KS p f {ks['spin_frequency']:.2f}"
                          f" v {ks['ejection_velocity']:.2f} tumbling {ks['tumbling_angle']:.2f}"
                          f" L-flow {ks['l_flow_angle']:.2f}")
+                failed = [k for k, ok in p["criteria"].items() if not ok]
+                text += ("\n              paired test (issue 12): "
+                         + (f"missed on {', '.join(failed)}" if failed else "met"))
             lines.append(text)
     return "\n".join(lines)
 

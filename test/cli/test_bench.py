@@ -102,7 +102,52 @@ def test_kernel_bench_figures_are_quotients_and_paired_means():
     assert paired["se_log10_f"] == pytest.approx(0.0, abs=1e-12)
     assert paired["mean_dv"] == 0.0 and paired["mean_dtumble"] == 0.0
     assert line["methods"]["dop853"]["paired"]["mean_log10_f"] == pytest.approx(0.0, abs=1e-4)
+    # issue 12's paired test: a 10 % bias in f (no scatter) misses only the f bound
+    assert paired["criteria"] == {"log10_f": False, "v_ej": True, "tumbling": True, "ks": True}
+    assert all(line["methods"]["dop853"]["paired"]["criteria"].values())
     text = kernel_bench.format_summary([line], 0.2, methods)
     assert "split0: 0.0500 core-s/ejection (0.2500 x yardstick)" in text
+    assert "paired test (issue 12): missed on log10_f" in text
+    assert text.count("paired test (issue 12): met") == 1
     assert kernel_bench.parse_variant("splitting_radius=1.3,steps_per_rotation=8") == {
         "splitting_radius": 1.3, "steps_per_rotation": 8.0}
+
+
+def test_kernel_report_merges_runs_by_settings_and_times_each_by_its_own_yardstick(tmp_path):
+    """A later file of variants on the same draws: its methods join the first run's
+    rows (a name reused for other settings stays a separate method), and each
+    method's cost is divided by the yardstick of the run that timed it."""
+    import json
+    from meteorot_ros.cli import kernel_report
+    rows = _kernel_rows()
+    for k, row in enumerate(rows):
+        row.update(configuration=0, index=k)
+    first = {"methods": {"ref": {"rtol": 1e-7}, "dop853": {}, "split0": {"method": "splitting"}},
+             "yardstick": [0.2, 0.2], "rows": rows}
+    later_rows = []
+    for row in rows:
+        later = {k: v for k, v in row.items() if k != "split0"}
+        later["split0"] = {**row["split0"], "core_s": 0.02, "spin_frequency":
+                           row["ref"]["spin_frequency"]}
+        later_rows.append(later)
+    later = {"methods": {**first["methods"], "split0": {"method": "splitting",
+                                                        "surface_steps_per_rotation": 10.0}},
+             "yardstick": [0.4], "rows": later_rows}
+    paths = [tmp_path / "first.json", tmp_path / "later.json"]
+    for path, data in zip(paths, (first, later)):
+        path.write_text(json.dumps(data))
+    merged, methods = kernel_report.merge(paths)
+    assert len(merged) == 6 and len(methods) == 4
+    graded = methods['{"method": "splitting", "surface_steps_per_rotation": 10.0}']
+    assert graded["yardstick"] == pytest.approx(0.4)
+    text = kernel_report.table(merged, methods)
+    lines = {line.split(" | ")[1]: line for line in text.splitlines()[2:]}
+    assert set(lines) == {"DOP853 rtol 1e-07", "DOP853 rtol 1e-06",
+                          "DOP853 to 1.3 Rc, splitting beyond, 5 per rotation",
+                          "graded splitting: 10 per rotation inside 1.3 Rc, 5 beyond"}
+    # default 0.2 / 0.2 = 1 x yardstick; the graded 0.02 / 0.4 = 0.05: 20x
+    graded_line = lines["graded splitting: 10 per rotation inside 1.3 Rc, 5 beyond"]
+    assert " 0.0500 (goal " in graded_line and " 20.00x " in graded_line
+    assert graded_line.endswith("| met |")
+    assert lines["DOP853 to 1.3 Rc, splitting beyond, 5 per rotation"].endswith(
+        "| missed: log10_f |")

@@ -1,0 +1,92 @@
+"""Issue 12's paired test over stored kernel-bench runs, as one markdown table.
+
+Each input is a `bench/bench_kernels.py --json` file, or a file of more
+variants flown later on the same draws (the same keys: methods, yardstick,
+rows). Methods are matched by their settings, rows by (size, configuration,
+index). Per size and method: mean core-s per ejection, its ratio to the
+frozen yardstick measured in the run that timed it, the speed-up over the
+default DOP853 as a ratio of those ratios, and the paired test against the
+reference (`kernel_bench.criteria`). `bench/kernel_accuracy_report.py` runs it.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from .kernel_bench import GOALS, _paired
+
+# the issue's goals in core-s are on the machine whose yardstick read 0.174 core-s
+GOAL_YARDSTICK = 0.174
+
+
+def _label(name, settings) -> str:
+    return name if name in ("ref", "dop853") else json.dumps(settings, sort_keys=True)
+
+
+def merge(paths):
+    """rows keyed by (size, configuration, index), methods by their settings; per method
+    the yardstick of the first run that timed it."""
+    rows, methods = {}, {}
+    for path in paths:
+        data = json.loads(Path(path).read_text())
+        yard = sum(data["yardstick"]) / len(data["yardstick"])
+        labels = {n: _label(n, s) for n, s in data["methods"].items()}
+        for name, label in labels.items():
+            methods.setdefault(label, {"settings": data["methods"][name], "yardstick": yard})
+        for row in data["rows"]:
+            key = (row["size"], row["configuration"], row["index"])
+            merged = rows.setdefault(key, {k: v for k, v in row.items() if k not in labels})
+            for name, label in labels.items():
+                if name in row:
+                    merged.setdefault(label, row[name])
+    return list(rows.values()), methods
+
+
+def describe(settings: dict) -> str:
+    """A method in words: steps per rotation inside / beyond the switch radius."""
+    if settings.get("method", "dop853") == "dop853":
+        return f"DOP853 rtol {settings.get('rtol', 1e-6):g}"
+    r = settings.get("splitting_radius", 1.3)
+    n = settings.get("steps_per_rotation", 5.0)
+    surface = settings.get("surface_steps_per_rotation", 0.0)
+    if surface > 0:
+        return f"graded splitting: {surface:g} per rotation inside {r:g} Rc, {n:g} beyond"
+    if r <= 1.0:
+        return f"splitting from the surface, {n:g} per rotation"
+    return f"DOP853 to {r:g} Rc, splitting beyond, {n:g} per rotation"
+
+
+def table(rows, methods) -> str:
+    out = ["| D | method | n (ejected by both) | core-s / ejection | x yardstick | speed-up over DOP853 1e-6 "
+           "| mean log10(f / f_ref) | v_ej: mean (median) | tumbling [deg] | KS p: f, v, tumbling, "
+           "L-flow | paired test |", "|" + "---|" * 11]
+    for size in sorted({r["size"] for r in rows}):
+        sub = [r for r in rows if r["size"] == size]
+        default = (sum(r["dop853"]["core_s"] for r in sub) / len(sub)
+                   / methods["dop853"]["yardstick"])
+        for name, m in methods.items():
+            have = [r for r in sub if name in r]
+            if not have:
+                continue
+            cost = sum(r[name]["core_s"] for r in have) / len(have)
+            ratio = cost / m["yardstick"]
+            p = {} if name == "ref" else _paired(have, name)
+            cells = [f"{size * 100:g} cm", describe(m["settings"]),
+                     f"{len(have)} ({p.get('n', len(have))})", f"{cost:.4f}",
+                     f"{ratio:.4f} (goal {GOALS[size] / GOAL_YARDSTICK:.4f})",
+                     f"{default / ratio:.2f}x"]
+            if name == "ref":
+                out.append("| " + " | ".join(cells + ["reference"] + [""] * 4) + " |")
+                continue
+            ks = p["ks_p"]
+            failed = [k for k, ok in p["criteria"].items() if not ok]
+            cells += [f"{p['mean_log10_f']:+.4f} +- {p['se_log10_f']:.4f}",
+                      f"{100 * p['mean_dv']:+.2f} +- {100 * p['se_dv']:.2f} % "
+                      f"({100 * p['median_dv']:+.3f} %)",
+                      f"{p['mean_dtumble']:+.2f} +- {p['se_dtumble']:.2f}",
+                      ", ".join(f"{ks[k]:.2f}" for k in ("spin_frequency", "ejection_velocity",
+                                                        "tumbling_angle", "l_flow_angle")),
+                      "met" if not failed else "missed: " + ", ".join(failed)]
+            out.append("| " + " | ".join(cells) + " |")
+    return "\n".join(out)
