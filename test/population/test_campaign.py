@@ -181,6 +181,25 @@ def test_two_processes_equal_serial_bit_for_bit(serial_run, small_raw, tmp_path)
     pd.testing.assert_frame_equal(_frame(tmp_path), _frame(out), check_exact=True)
 
 
+def test_graded_splitting_campaign_is_the_same_on_one_or_two_workers(serial_run, small_raw,
+                                                                     tmp_path):
+    """The opt-in graded splitting (issue 12): same seed, same results bit for bit,
+    whatever the workers; and not the DOP853 results."""
+    raw = {**small_raw, "integrator": {**small_raw["integrator"], "method": "splitting",
+                                       "surface_steps_per_rotation": 10.0,
+                                       "steps_per_rotation": 4.0}}
+    serial = run_campaign(parse_config(raw), tmp_path / "one", progress=False, report=False)
+    pair = run_campaign(parse_config(raw), tmp_path / "two", workers=2, batch_size=2,
+                        progress=False, report=False)
+    assert serial.simulated == pair.simulated == 12 and pair.executor == "processes"
+    one = _frame(tmp_path / "one")
+    pd.testing.assert_frame_equal(_frame(tmp_path / "two"), one, check_exact=True)
+    assert (one["outcome"] == "ejected").sum() >= 6
+    dop853 = _frame(serial_run[0])
+    assert not np.array_equal(one["spin_frequency"], dop853["spin_frequency"])
+    assert parse_config(raw).fingerprint()["integrator"]["surface_steps_per_rotation"] == 10.0
+
+
 def test_dask_local_cluster_equals_serial_bit_for_bit(serial_run, small_raw, tmp_path):
     from distributed import LocalCluster
     out, _ = serial_run
