@@ -3,8 +3,9 @@
 Each input is a `bench/bench_kernels.py --json` file, or a file of more
 variants flown later on the same draws (the same keys: methods, yardstick,
 rows). Methods are matched by their settings, rows by (size, configuration,
-index). Per size and method: mean core-s per ejection, its ratio to the
-frozen yardstick measured in the run that timed it, the speed-up over the
+index). Per size and method: the mean over flights of core-s per ejection
+over the frozen yardstick measured in the run that timed it (so runs on
+machines of different speed pool), the speed-up over the
 default DOP853 as a ratio of those ratios, and the paired test against the
 reference (`kernel_bench.criteria`). `bench/kernel_accuracy_report.py` runs it.
 """
@@ -24,22 +25,28 @@ def _label(name, settings) -> str:
     return name if name in ("ref", "dop853") else json.dumps(settings, sort_keys=True)
 
 
+def _draws(data) -> tuple:
+    """Which draws a run's (configuration, index) pairs name: its sizes (the
+    configuration list is gas model x interaction x size, same seed)."""
+    return tuple(sorted({row["size"] for row in data["rows"]}))
+
+
 def merge(paths):
-    """rows keyed by (size, configuration, index), methods by their settings; per method
-    the yardstick of the first run that timed it."""
+    """rows keyed by (size, draws, configuration, index), methods by their settings;
+    each flight's cost also over the yardstick of the run that timed it."""
     rows, methods = {}, {}
     for path in paths:
         data = json.loads(Path(path).read_text())
         yard = sum(data["yardstick"]) / len(data["yardstick"])
         labels = {n: _label(n, s) for n, s in data["methods"].items()}
         for name, label in labels.items():
-            methods.setdefault(label, {"settings": data["methods"][name], "yardstick": yard})
+            methods.setdefault(label, {"settings": data["methods"][name]})
         for row in data["rows"]:
-            key = (row["size"], row["configuration"], row["index"])
+            key = (row["size"], _draws(data), row["configuration"], row["index"])
             merged = rows.setdefault(key, {k: v for k, v in row.items() if k not in labels})
             for name, label in labels.items():
-                if name in row:
-                    merged.setdefault(label, row[name])
+                if name in row and label not in merged:
+                    merged[label] = {**row[name], "over_yardstick": row[name]["core_s"] / yard}
     return list(rows.values()), methods
 
 
@@ -58,22 +65,21 @@ def describe(settings: dict) -> str:
 
 
 def table(rows, methods) -> str:
-    out = ["| D | method | n (ejected by both) | core-s / ejection | x yardstick | speed-up over DOP853 1e-6 "
+    out = ["| D | method | n (ejected by both) | core-s per ejection over the yardstick "
+           "| speed-up over DOP853 1e-6 "
            "| mean log10(f / f_ref) | v_ej: mean (median) | tumbling [deg] | KS p: f, v, tumbling, "
-           "L-flow | paired test |", "|" + "---|" * 11]
+           "L-flow | paired test |", "|" + "---|" * 10]
     for size in sorted({r["size"] for r in rows}):
         sub = [r for r in rows if r["size"] == size]
-        default = (sum(r["dop853"]["core_s"] for r in sub) / len(sub)
-                   / methods["dop853"]["yardstick"])
+        default = sum(r["dop853"]["over_yardstick"] for r in sub) / len(sub)
         for name, m in methods.items():
             have = [r for r in sub if name in r]
             if not have:
                 continue
-            cost = sum(r[name]["core_s"] for r in have) / len(have)
-            ratio = cost / m["yardstick"]
+            ratio = sum(r[name]["over_yardstick"] for r in have) / len(have)
             p = {} if name == "ref" else _paired(have, name)
             cells = [f"{size * 100:g} cm", describe(m["settings"]),
-                     f"{len(have)} ({p.get('n', len(have))})", f"{cost:.4f}",
+                     f"{len(have)} ({p.get('n', len(have))})",
                      f"{ratio:.4f} (goal {GOALS[size] / GOAL_YARDSTICK:.4f})",
                      f"{default / ratio:.2f}x"]
             if name == "ref":

@@ -138,8 +138,9 @@ def test_kernel_report_merges_runs_by_settings_and_times_each_by_its_own_yardsti
         path.write_text(json.dumps(data))
     merged, methods = kernel_report.merge(paths)
     assert len(merged) == 6 and len(methods) == 4
-    graded = methods['{"method": "splitting", "surface_steps_per_rotation": 10.0}']
-    assert graded["yardstick"] == pytest.approx(0.4)
+    assert '{"method": "splitting", "surface_steps_per_rotation": 10.0}' in methods
+    assert all(r[k]["over_yardstick"] == pytest.approx(r[k]["core_s"] / 0.4) for r in merged
+               for k in methods if k.endswith("10.0}"))
     text = kernel_report.table(merged, methods)
     lines = {line.split(" | ")[1]: line for line in text.splitlines()[2:]}
     assert set(lines) == {"DOP853 rtol 1e-07", "DOP853 rtol 1e-06",
@@ -147,7 +148,7 @@ def test_kernel_report_merges_runs_by_settings_and_times_each_by_its_own_yardsti
                           "graded splitting: 10 per rotation inside 1.3 Rc, 5 beyond"}
     # default 0.2 / 0.2 = 1 x yardstick; the graded 0.02 / 0.4 = 0.05: 20x
     graded_line = lines["graded splitting: 10 per rotation inside 1.3 Rc, 5 beyond"]
-    assert " 0.0500 (goal " in graded_line and " 20.00x " in graded_line
+    assert "| 0.0500 (goal " in graded_line and " 20.00x " in graded_line
     assert graded_line.endswith("| met |")
     assert lines["DOP853 to 1.3 Rc, splitting beyond, 5 per rotation"].endswith(
         "| missed: log10_f |")
