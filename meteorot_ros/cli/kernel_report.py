@@ -71,14 +71,16 @@ def table(rows, methods) -> str:
            "L-flow | paired test |", "|" + "---|" * 10]
     for size in sorted({r["size"] for r in rows}):
         sub = [r for r in rows if r["size"] == size]
-        default = sum(r["dop853"]["over_yardstick"] for r in sub) / len(sub)
         for name, m in methods.items():
             have = [r for r in sub if name in r]
             if not have:
                 continue
             ratio = sum(r[name]["over_yardstick"] for r in have) / len(have)
+            # the default on the same flights
+            default = sum(r["dop853"]["over_yardstick"] for r in have) / len(have)
             p = {} if name == "ref" else _paired(have, name)
-            cells = [f"{size * 100:g} cm", describe(m["settings"]),
+            cells = [f"{size * 1000:g} mm" if size < 0.01 else f"{size * 100:g} cm",
+                     describe(m["settings"]),
                      f"{len(have)} ({p.get('n', len(have))})",
                      f"{ratio:.4f} (goal {GOALS[size] / GOAL_YARDSTICK:.4f})",
                      f"{default / ratio:.2f}x"]
