@@ -51,12 +51,14 @@ def merge(paths):
 
 
 def describe(settings: dict) -> str:
-    """A method in words: steps per rotation inside / beyond the switch radius."""
-    if settings.get("method", "dop853") == "dop853":
-        return f"DOP853 rtol {settings.get('rtol', 1e-6):g}"
-    r = settings.get("splitting_radius", 1.3)
-    n = settings.get("steps_per_rotation", 5.0)
-    surface = settings.get("surface_steps_per_rotation", 0.0)
+    """A method in words: steps per rotation inside / beyond the switch radius (the
+    settings a run recorded, on this version's defaults)."""
+    from meteorot_ros.physics.ejection import IntegratorSettings
+    resolved = IntegratorSettings.from_overrides(settings)
+    if resolved.method == "dop853":
+        return f"DOP853 rtol {resolved.rtol:g}"
+    r, n = resolved.splitting_radius, resolved.steps_per_rotation
+    surface = resolved.surface_steps_per_rotation
     if surface > 0:
         return f"graded splitting: {surface:g} per rotation inside {r:g} Rc, {n:g} beyond"
     if r <= 1.0:
