@@ -37,7 +37,8 @@
     wait_for_subscribers: 1       # final-state subscribers to wait for (0: none)
     subscriber_timeout: 60.0      # [s]
     ack_timeout: 60.0             # [s] for every subscriber to acknowledge at the end
-    rtol: 0.0                     # integrator relative tolerance (0: integrator default)
+    method: splitting             # integrator: splitting (kernel 4's default) or dop853
+    rtol: 0.0                     # DOP853 relative tolerance (0: integrator default)
     max_time: 0.0                 # flight time limit [s] (0: integrator default)
     max_steps: 0                  # step limit (0: integrator default)
     exit_when_done: true

@@ -20,6 +20,7 @@ SUBCOMMAND_MODULES = (
     "estimate",
     "bench",
     "campaign",
+    "compact",
     "report",
     "paper",
     "shapes",

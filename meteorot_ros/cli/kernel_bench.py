@@ -174,7 +174,7 @@ def run(counts: dict, interactions=("diffuse", "specular"), variants=(None,), re
     """Fly counts[size] draws per interaction with the reference, the default and each
     variant (splitting overrides); the figures as a dict (`format_summary` prints them)."""
     sizes = sorted(counts)
-    methods = {"ref": {"rtol": ref_rtol}, "dop853": {}}
+    methods = {"ref": {"method": "dop853", "rtol": ref_rtol}, "dop853": {"method": "dop853"}}
     for k, variant in enumerate(variants):
         methods[f"split{k}"] = {"method": "splitting", **(variant or {})}
     raw = (sizes, list(interactions), seed, str(shapes or shapes_directory()))

@@ -25,6 +25,12 @@ def _label(name, settings) -> str:
     return name if name in ("ref", "dop853") else json.dumps(settings, sort_keys=True)
 
 
+def _settings(name, settings) -> dict:
+    """A run's recorded settings; "ref" and "dop853" are DOP853 all the way (runs of
+    kernel 3, whose default that was, recorded them without the method)."""
+    return {"method": "dop853", **settings} if name in ("ref", "dop853") else dict(settings)
+
+
 def _draws(data) -> tuple:
     """Which draws a run's (configuration, index) pairs name: its sizes (the
     configuration list is gas model x interaction x size, same seed)."""
@@ -40,7 +46,7 @@ def merge(paths):
         yard = sum(data["yardstick"]) / len(data["yardstick"])
         labels = {n: _label(n, s) for n, s in data["methods"].items()}
         for name, label in labels.items():
-            methods.setdefault(label, {"settings": data["methods"][name]})
+            methods.setdefault(label, {"settings": _settings(name, data["methods"][name])})
         for row in data["rows"]:
             key = (row["size"], _draws(data), row["configuration"], row["index"])
             merged = rows.setdefault(key, {k: v for k, v in row.items() if k not in labels})

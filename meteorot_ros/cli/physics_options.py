@@ -43,10 +43,12 @@ def add_physics_options(parser: argparse.ArgumentParser, *, size_default=0.01) -
     parser.add_argument("--no-shadowing", action="store_true",
                         help="switch self-shadowing off (every facet facing the flow gets gas)")
     parser.add_argument("--rtol", type=float, default=IntegratorSettings.rtol,
-                        help="relative tolerance of the integrator (default %(default)s)")
+                        help="relative tolerance of DOP853 (inside 1.3 Rc with the splitting; "
+                             "default %(default)s)")
     parser.add_argument("--method", default=IntegratorSettings.method, choices=METHODS,
-                        help="integrator: dop853, or the opt-in splitting kernel beyond "
-                             "1.3 Rc (default %(default)s)")
+                        help="integrator: splitting (DOP853 to 1.3 Rc, then the splitting "
+                             "kernel, 5 steps per rotation), or dop853 all the way "
+                             "(default %(default)s)")
     parser.add_argument("--comet-radius", type=float, default=ENCKE.radius,
                         help="nucleus radius Rc [m] (default: 2P/Encke, %(default)s)")
     parser.add_argument("--comet-mass", type=float, default=ENCKE.mass,
@@ -76,7 +78,7 @@ def body_from(args) -> Body:
 
 def settings_from(args) -> IntegratorSettings:
     return IntegratorSettings.from_overrides({"rtol": args.rtol,
-                                              "method": getattr(args, "method", "dop853")})
+                                              "method": getattr(args, "method", IntegratorSettings.method)})
 
 
 def library_shape(name: str, directory) -> Path:

@@ -57,8 +57,10 @@ DYNAMIC_SIZE = 13       # r, v, q, w: the components the error norm controls
 # the stepper alters trajectories (campaign results record it, and a campaign
 # never mixes results of two kernels). 1: first release (equi-angular table,
 # 13 evaluations per step); 2: Pade-mapped table, inlined rhs, FSAL reuse;
-# 3: E and comet-frame L integrated alongside, w and q projected onto them.
-KERNEL_VERSION = 3
+# 3: E and comet-frame L integrated alongside, w and q projected onto them;
+# 4: the default flight is the splitting (DOP853 up to 1.3 Rc, then exact
+# torque-free flow between kicks, 5 steps per rotation; issue 12).
+KERNEL_VERSION = 4
 
 # segment status codes returned by `integrate_segment`
 SEGMENT_END = 0      # reached t_stop

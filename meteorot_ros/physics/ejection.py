@@ -46,12 +46,13 @@ class IntegratorSettings:
     initial_step: float = 1e-3          # [s]
     table_resolution: int = DEFAULT_TABLE_RESOLUTION
     principal_tolerance: float = PRINCIPAL_TOLERANCE
-    # opt-in (issue 12): "splitting" flies DOP853 up to splitting_radius (in Rc),
-    # then the splitting integrator of `splitting` with steps_per_rotation steps
-    # per rotation; with surface_steps_per_rotation > 0 the splitting flies from
-    # the surface instead, with that many steps per rotation inside
-    # splitting_radius; the splitting fields are unused with "dop853"
-    method: str = "dop853"
+    # the default (kernel 4, issue 12): "splitting" flies DOP853 (rtol,
+    # initial_step) up to splitting_radius (in Rc), then the splitting
+    # integrator of `splitting` with steps_per_rotation steps per rotation; with
+    # surface_steps_per_rotation > 0 the splitting flies from the surface
+    # instead, with that many steps per rotation inside splitting_radius (no
+    # DOP853 at all); "dop853" flies DOP853 all the way (kernel 3's default)
+    method: str = "splitting"
     splitting_radius: float = 1.3
     steps_per_rotation: float = 5.0
     surface_steps_per_rotation: float = 0.0

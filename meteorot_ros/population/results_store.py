@@ -9,6 +9,14 @@ included -- therefore leaves only complete part files; the part names say
 exactly which meteoroids are done. `campaign.json` (the manifest) records the
 configuration and its fingerprint, and is replaced atomically too. A lock
 file stops two coordinators from writing to the same folder.
+
+`compact` merges each configuration's contiguous parts into one part (a
+2,000-per-configuration study leaves thousands of small files; one part per
+run of indices is what one archives or commits). It writes the merged part
+first and removes the parts it covers after; a part whose indices lie inside
+another part of the same configuration is the same meteoroids (same seed,
+same rows), so a compaction killed between the two steps leaves a folder that
+reads and resumes as before, and the next compaction removes the leftovers.
 """
 
 from __future__ import annotations
@@ -79,8 +87,8 @@ class ResultsStore:
         _atomic_write_bytes(self.manifest_path,
                             (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode())
 
-    def batches(self) -> list[Batch]:
-        """The completed batches, from the part file names."""
+    def _parts(self) -> list[Batch]:
+        """Every part file's batch, from the names (covered ones included)."""
         if not self.results.is_dir():
             return []
         out = []
@@ -89,6 +97,38 @@ class ResultsStore:
             if m:
                 out.append(Batch(int(m.group(1)), int(m.group(2)), int(m.group(3))))
         return out
+
+    def batches(self) -> list[Batch]:
+        """The completed batches, from the part file names; a part inside another
+        part of its configuration (left by a killed `compact`) is not counted."""
+        parts = self._parts()
+        covered = _covered(parts)
+        return [b for b in parts if b not in covered]
+
+    def compact(self) -> tuple[int, int]:
+        """Merge each configuration's runs of contiguous parts into one part file
+        each; returns (part files before, after). Rows are unchanged, bit for bit."""
+        import pandas as pd
+        before = self._parts()
+        runs: list[list[Batch]] = []
+        for b in self.batches():
+            if runs and runs[-1][-1].configuration == b.configuration \
+                    and runs[-1][-1].stop == b.start:
+                runs[-1].append(b)
+            else:
+                runs.append([b])
+        for run in runs:
+            merged = Batch(run[0].configuration, run[0].start, run[-1].stop)
+            if len(run) > 1:
+                frame = pd.concat([pd.read_parquet(self.results / b.filename) for b in run],
+                                  ignore_index=True)
+                if len(frame) != merged.size:
+                    raise ValueError(f"{self.results}: parts of {merged} hold {len(frame)} rows")
+                self._write_frame(merged, frame)
+        for b in _covered(self._parts()):
+            (self.results / b.filename).unlink()
+        _fsync_dir(self.results)
+        return len(before), len(self._parts())
 
     def completed(self) -> dict[int, set]:
         done: dict[int, set] = {}
@@ -110,8 +150,12 @@ class ResultsStore:
         import pandas as pd
         if len(rows) != batch.size:
             raise RuntimeError(f"batch {batch} returned {len(rows)} rows")
+        self._write_frame(batch, pd.DataFrame(rows, columns=result_columns()))
+        return self.results / batch.filename
+
+    def _write_frame(self, batch: Batch, frame) -> None:
+        """Write one part file atomically (a hidden temporary file, renamed)."""
         self.results.mkdir(parents=True, exist_ok=True)
-        frame = pd.DataFrame(rows, columns=result_columns())
         target = self.results / batch.filename
         tmp = self.results / f".tmp-{batch.filename}.{os.getpid()}"
         try:
@@ -126,11 +170,10 @@ class ResultsStore:
             tmp.unlink(missing_ok=True)
             kept = len(self.batches())
             raise OSError(exc.errno, f"cannot write campaign results {target}: "
-                          f"{exc.strerror or exc}; the {len(rows)} meteoroid(s) of that batch "
+                          f"{exc.strerror or exc}; the {len(frame)} meteoroid(s) of that batch "
                           f"are not saved, the {kept} part file(s) already written are kept; "
                           f"free some space and run the campaign again to resume") from None
         _fsync_dir(self.results)
-        return target
 
     def read(self):
         """Every stored row as one DataFrame, sorted by (configuration, index)."""
@@ -160,6 +203,16 @@ class ResultsStore:
             yield
         finally:
             handle.close()
+
+
+def _covered(parts: list[Batch]) -> set:
+    """The parts whose indices all lie in a larger part of their configuration."""
+    out, reach = set(), {}
+    for b in sorted(parts, key=lambda b: (b.configuration, b.start, -b.stop)):
+        if reach.get(b.configuration, -1) >= b.stop:
+            out.add(b)
+        reach[b.configuration] = max(reach.get(b.configuration, -1), b.stop)
+    return out
 
 
 def _atomic_write_bytes(path: Path, data: bytes) -> None:

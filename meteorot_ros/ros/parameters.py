@@ -121,8 +121,13 @@ SIMULATOR = _table(
     Parameter("ack_timeout", DOUBLE, 60.0,
               "seconds to wait at the end for every reliable subscriber to acknowledge",
               range=(0.0, 86400.0)),
+    Parameter("method", STRING, "splitting",
+              "integrator: splitting (DOP853 to 1.3 Rc, then the exact torque-free flow "
+              "between kicks, 5 steps per rotation; kernel 4) or dop853 all the way",
+              choices=("splitting", "dop853")),
     Parameter("rtol", DOUBLE, 0.0,
-              "relative tolerance of the integrator's step control (0: its default)",
+              "relative tolerance of DOP853's step control, inside 1.3 Rc with the "
+              "splitting (0: its default)",
               range=(0.0, 1e-2)),
     Parameter("max_time", DOUBLE, 0.0, "flight time limit [s] (0: the integrator's default)",
               range=(0.0, 1e12)),
@@ -292,7 +297,7 @@ def check_parameters(params: dict) -> dict:
 
 def integrator_settings(values: dict) -> dict:
     """The IntegratorSettings overrides of the simulator's values (0: the default)."""
-    out = {}
+    out = {"method": values["method"]}
     if values["rtol"] > 0.0:
         out["rtol"] = float(values["rtol"])
     if values["max_time"] > 0.0:
@@ -335,7 +340,8 @@ def check_simulator(values: dict) -> None:
     try:
         IntegratorSettings.from_overrides(integrator_settings(values))
     except ValueError as exc:
-        raise ValueError(f"parameters simulator.rtol / max_time / max_steps: {exc}") from None
+        raise ValueError(f"parameters simulator.method / rtol / max_time / max_steps: "
+                         f"{exc}") from None
     if values["shape"]:
         if not Path(values["shape"]).is_file():
             fail("shape", "does not exist (allowed: a mesh file, or empty for the shape sets)")

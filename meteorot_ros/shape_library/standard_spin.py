@@ -24,6 +24,10 @@ diffuse, the standard run's own conditions, and drift apart under specular
 reflection and at 1 cm), so S is recorded for every shape in the manifest
 and on the contact sheet, not selected on.
 
+The integrator is part of the definition: DOP853 at rtol 1e-6 all the way
+(`STANDARD_INTEGRATOR`, kernel 3's default, on which the library was chosen
+and every recorded run was measured), not kernel 4's default splitting, so
+the manifest's numbers stay the runs' numbers whatever the default becomes.
 The run is deterministic: fixed attitudes, a fixed release and DOP853 with
 fixed-order arithmetic give the same number on the same build; a flight is
 chaotic, so a different compiler or CPU may change a few flights in the
@@ -46,6 +50,7 @@ STANDARD_INTERACTION = "diffuse"
 STANDARD_RELEASE_AU = 0.365
 STANDARD_ATTITUDES = 96
 STANDARD_SEED = 20141
+STANDARD_INTEGRATOR = {"method": "dop853", "rtol": 1e-6}   # IntegratorSettings overrides
 
 STANDARD_SPIN_DEFINITION = (
     "median spin frequency [Hz] over fixed release attitudes of one standard ejection "
@@ -89,16 +94,17 @@ def _final_spins(sized: Body, interaction: str, attitudes, table) -> np.ndarray:
     """Final spin frequencies [Hz] of the standard release, one ejection per
     attitude with `table` (its shadowing is the flights'); NaN where not ejected."""
     from meteorot_ros.physics.comet import ENCKE
-    from meteorot_ros.physics.ejection import Release, eject
+    from meteorot_ros.physics.ejection import IntegratorSettings, Release, eject
     from meteorot_ros.physics.final_state import Outcome
     from meteorot_ros.physics.gas import gas_model
 
     gas = gas_model(STANDARD_GAS_MODEL)
     release = Release(STANDARD_RELEASE_AU)
+    settings = IntegratorSettings.from_overrides(STANDARD_INTEGRATOR)
     out = np.empty(len(attitudes))
     for i, attitude in enumerate(attitudes):
         state = eject(sized, ENCKE, gas, interaction, release, attitude,
-                      shadowing=table.shadowing, table=table)
+                      shadowing=table.shadowing, table=table, settings=settings)
         out[i] = state.spin_frequency if state.outcome == Outcome.EJECTED.value else math.nan
     return out
 

@@ -16,7 +16,8 @@ paired shift (the mean of log10 f_coarse / f_fine over the same meteoroids)
 is within three of its standard errors of zero. Measured on 400 meteoroids at
 10 cm (M2002-050, diffuse): the paired shift against rtol 1e-7 is
 -0.009 +- 0.014 dex at 1e-6, +0.004 +- 0.015 at 5e-7 and +0.015 +- 0.015 at
-1e-5.
+1e-5. Kernel 4's default, the splitting beyond 1.3 Rc, is halved as rtol
+(inside 1.3 Rc) and the step per rotation (10 instead of 5 beyond).
 """
 
 import math
@@ -35,13 +36,23 @@ from meteorot_ros.population.statistics import bootstrap_error
 POPULATION = 96
 
 
+def _halved(method: str) -> tuple:
+    """A method's default settings and the same with its tolerance halved: rtol
+    for DOP853; rtol (inside 1.3 Rc) and the step per rotation for the splitting."""
+    coarse = IntegratorSettings(method=method)
+    finer = {"rtol": coarse.rtol / 2}
+    if method == "splitting":
+        finer["steps_per_rotation"] = 2 * coarse.steps_per_rotation
+    return coarse, IntegratorSettings.from_overrides({"method": method, **finer})
+
+
 @pytest.mark.slow
-def test_halving_the_tolerance_keeps_the_median_spin_frequency():
+@pytest.mark.parametrize("method", ["splitting", "dop853"])
+def test_halving_the_tolerance_keeps_the_median_spin_frequency(method):
     paths = [p for paths in shape_sets().values() for p in paths]
     gas = gas_model("M2002-050")
     bodies = {}
-    default = IntegratorSettings().rtol
-    tolerances = (default, default / 2)
+    tolerances = _halved(method)
     pairs = []
     for i in range(POPULATION):
         rng = np.random.default_rng([2024, i])
@@ -53,7 +64,7 @@ def test_halving_the_tolerance_keeps_the_median_spin_frequency():
         attitude = random_attitude(rng)
         r_au = float(rng.uniform(0.4, 1.5))
         states = [eject(body, ENCKE, gas, "diffuse", Release(r_au), attitude, table=table,
-                        settings=IntegratorSettings(rtol=rtol)) for rtol in tolerances]
+                        settings=settings) for settings in tolerances]
         if states[0].ejected and states[1].ejected:
             pairs.append([s.spin_frequency for s in states])
     coarse, fine = np.array(pairs).T

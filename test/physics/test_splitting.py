@@ -237,7 +237,8 @@ def test_splitting_flights_are_close_to_dop853(rock):
     speeds, spins = [], []
     for _ in range(8):
         attitude = random_attitude(rng)
-        ref = eject(rock, ENCKE, gas, "diffuse", Release(1.0), attitude)
+        ref = eject(rock, ENCKE, gas, "diffuse", Release(1.0), attitude,
+                    settings=IntegratorSettings(method="dop853"))
         new = eject(rock, ENCKE, gas, "diffuse", Release(1.0), attitude, settings=SPLIT)
         speeds.append(new.ejection_velocity / ref.ejection_velocity)
         spins.append(math.log10(new.spin_frequency / ref.spin_frequency))
@@ -245,9 +246,15 @@ def test_splitting_flights_are_close_to_dop853(rock):
     assert abs(np.mean(spins)) < 0.2, spins
 
 
-def test_default_method_is_dop853_and_settings_are_checked():
-    assert IntegratorSettings().method == "dop853"
-    assert IntegratorSettings().resolved()["method"] == "dop853"
+def test_default_method_is_the_splitting_and_settings_are_checked():
+    """Kernel 4's default: DOP853 to 1.3 Rc, the splitting beyond at 5 steps per
+    rotation (issue 12's paired test on 600-1,200 pairs per size); DOP853 all the
+    way stays available by name."""
+    default = IntegratorSettings()
+    assert (default.method, default.splitting_radius, default.steps_per_rotation,
+            default.surface_steps_per_rotation) == ("splitting", 1.3, 5.0, 0.0)
+    assert default.resolved()["method"] == "splitting" and dynamics.KERNEL_VERSION == 4
+    assert IntegratorSettings.from_overrides({"method": "dop853"}).method == "dop853"
     with pytest.raises(ValueError, match="method"):
         IntegratorSettings(method="rk4")
     with pytest.raises(ValueError, match="steps_per_rotation"):

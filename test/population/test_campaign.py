@@ -184,7 +184,7 @@ def test_two_processes_equal_serial_bit_for_bit(serial_run, small_raw, tmp_path)
 def test_graded_splitting_campaign_is_the_same_on_one_or_two_workers(serial_run, small_raw,
                                                                      tmp_path):
     """The opt-in graded splitting (issue 12): same seed, same results bit for bit,
-    whatever the workers; and not the DOP853 results."""
+    whatever the workers; and not the default's (DOP853 to 1.3 Rc) results."""
     raw = {**small_raw, "integrator": {**small_raw["integrator"], "method": "splitting",
                                        "surface_steps_per_rotation": 10.0,
                                        "steps_per_rotation": 4.0}}
@@ -195,8 +195,8 @@ def test_graded_splitting_campaign_is_the_same_on_one_or_two_workers(serial_run,
     one = _frame(tmp_path / "one")
     pd.testing.assert_frame_equal(_frame(tmp_path / "two"), one, check_exact=True)
     assert (one["outcome"] == "ejected").sum() >= 6
-    dop853 = _frame(serial_run[0])
-    assert not np.array_equal(one["spin_frequency"], dop853["spin_frequency"])
+    default = _frame(serial_run[0])
+    assert not np.array_equal(one["spin_frequency"], default["spin_frequency"])
     assert parse_config(raw).fingerprint()["integrator"]["surface_steps_per_rotation"] == 10.0
 
 
@@ -269,6 +269,46 @@ def test_partial_run_then_more_per_config(serial_run, small_raw, tmp_path):
     grown = run_campaign(config, tmp_path, per_config=6, progress=False, report=False)
     assert grown.already_done == 6 and grown.simulated == 6
     pd.testing.assert_frame_equal(_frame(tmp_path), _frame(out), check_exact=True)
+
+
+def test_compact_merges_contiguous_parts_and_the_folder_resumes_bit_for_bit(
+        serial_run, small_raw, tmp_path, capsys):
+    """`meteorot compact`: one part per run of contiguous indices, the same rows;
+    a part left inside a merged one (a compaction killed before it removed the
+    parts it covers) is not counted twice and the next compaction removes it;
+    the compacted folder resumes to the uninterrupted run's results."""
+    from meteorot_ros.cli import main
+    out, _ = serial_run
+    config = parse_config(small_raw)
+    run_campaign(config, tmp_path, batch_size=1, progress=False, report=False,
+                 stop_after_batches=8)
+    store = ResultsStore(tmp_path)
+    (store.results / store.batches()[1].filename).unlink()       # a gap, as out of order
+    before = store.read()
+    names = [b.filename for b in store.batches()]
+    assert len(names) == 7
+    assert main(["compact", str(tmp_path)]) == 0
+    assert "7 meteoroids, 7 part files -> 3" in capsys.readouterr().out
+    runs = [(b.configuration, b.start, b.stop) for b in store.batches()]
+    assert len(runs) == 3 and runs[0] == (0, 0, 1)
+    pd.testing.assert_frame_equal(store.read(), before, check_exact=True)
+    merged = store.batches()[1]
+    leftover = tmp_path / "leftover"
+    leftover.mkdir()
+    one = before[(before["configuration"] == merged.configuration)
+                 & (before["index"] == merged.start)]
+    one.to_parquet(store.results / f"part-c{merged.configuration:03d}-i{merged.start:07d}-"
+                                   f"{merged.start + 1:07d}.parquet", index=False)
+    assert len(store.batches()) == 3
+    pd.testing.assert_frame_equal(store.read(), before, check_exact=True)
+    assert store.compact() == (4, 3)
+    with store.lock():                        # never beside a running campaign
+        assert main(["compact", str(tmp_path)]) == 2
+    assert "another campaign is writing" in capsys.readouterr().err
+    resumed = run_campaign(config, tmp_path, progress=False, report=False)
+    assert resumed.already_done == 7 and resumed.simulated == 5
+    pd.testing.assert_frame_equal(_frame(tmp_path), _frame(out), check_exact=True)
+    assert main(["compact", str(tmp_path / "leftover")]) == 2      # not a campaign folder
 
 
 def test_a_report_of_an_unfinished_campaign_keeps_only_complete_prefixes(small_raw, tmp_path):

@@ -47,7 +47,8 @@ def _campaign_file(library, sizes, outer_radius=100.0) -> Path:
         "name": "signals", "seed": 5, "per_config": 40,
         "gas_models": ["M2002-050"], "interactions": ["diffuse"],
         "sizes": sizes, "shapes": {"directory": str(root)},
-        "integrator": {"rtol": 1e-8, "outer_radius": outer_radius},
+        # DOP853 all the way: flights long enough to be caught mid-flight
+        "integrator": {"method": "dop853", "rtol": 1e-8, "outer_radius": outer_radius},
         "table_cache": str(tables),
     }
     path = root / f"signals-{len(sizes)}-{outer_radius:g}.yaml"

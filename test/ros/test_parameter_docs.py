@@ -73,3 +73,16 @@ def test_the_shipped_config_files_hold_the_declared_defaults(node):
     checked = parameters.check_parameters({node: values})[node]
     assert set(values) == set(parameters.NODES[node]), node
     assert checked == parameters.defaults(node)
+
+
+def test_the_simulator_method_is_the_integrators():
+    """simulator.method offers the integrator's methods, and defaults to its default
+    (parameters cannot import the compiled physics, so the names are written there)."""
+    from meteorot_ros.physics.ejection import METHODS, IntegratorSettings
+    declared = parameters.SIMULATOR["method"]
+    assert set(declared.choices) == set(METHODS)
+    assert declared.default == IntegratorSettings.method
+    defaults = {name: p.default for name, p in parameters.SIMULATOR.items()}
+    assert parameters.integrator_settings(defaults)["method"] == IntegratorSettings.method
+    with pytest.raises(ValueError, match="method.*'rk4'"):
+        parameters.check_simulator({**defaults, "method": "rk4"})
