@@ -311,6 +311,26 @@ def test_compact_merges_contiguous_parts_and_the_folder_resumes_bit_for_bit(
     assert main(["compact", str(tmp_path / "leftover")]) == 2      # not a campaign folder
 
 
+def test_kernel_comparison_on_the_same_draws(serial_run, small_raw, tmp_path):
+    """A campaign against its own summary differs by 0 sigma everywhere; against a
+    prefix of itself it compares the same first draws (summarised anew), and the
+    last column is the whole folder's."""
+    from meteorot_ros.population import report
+    from meteorot_ros.population.kernel_comparison import compare
+    out, _ = serial_run
+    own = json.loads((out / "summary.json").read_text())
+    lines, sigmas = compare(own, out)
+    assert len(lines) == 2 + 2 and all(v == 0.0 for vs in sigmas.values() for v in vs)
+    config, _, results = report.load_campaign(out)
+    first = report.campaign_summaries(results[results["index"] < 3], config)[0].as_dict()
+    lines, sigmas = compare({**own, "configurations": [first, *own["configurations"][1:]]},
+                            out, prefix=3)
+    assert sigmas["f_median"][0] == 0.0 and lines[2].endswith(
+        f"({own['configurations'][0]['n_ejected']}) |")
+    with pytest.raises(ValueError, match="not in the older summary"):
+        compare({**own, "configurations": own["configurations"][:1]}, out)
+
+
 def test_a_report_of_an_unfinished_campaign_keeps_only_complete_prefixes(small_raw, tmp_path):
     """Batches finish out of order, so the rows past a missing batch are those
     that finished early (cheap flights): the report keeps each configuration's
