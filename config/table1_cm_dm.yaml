@@ -1,8 +1,9 @@
 # The 1 cm and 10 cm rows of the reference study (config/table1.yaml):
 # 3 gas models x 2 interactions x 2 sizes = 12 configurations on 2P/Encke.
-# A 1 mm ejection costs ~8 core-seconds on average (spin up to kHz), so the 1 mm
-# rows are run separately (config/table1_mm.yaml).
-#   meteorot campaign config/table1_cm_dm.yaml --per-config 380 --workers 2 --out out/table1_cm_dm
+# A 1 mm ejection costs ~2.3 core-seconds on average with kernel 4 (spin up to
+# kHz), so the 1 mm rows are run separately (config/table1_mm.yaml); these 12
+# took 51 min on 2 workers at 2,010 per configuration (the study of record).
+#   meteorot campaign config/table1_cm_dm.yaml --per-config 2010 --workers 2 --out studies/kernel4/table1_cm_dm
 # Configuration c runs over gas_models x interactions x sizes, sizes fastest;
 # meteoroid i of configuration c draws its shape, attitude and release point
 # from SeedSequence(seed, spawn_key=(c, i)). Every key is validated on load.

@@ -1,8 +1,9 @@
 # The 1 mm rows of the reference study (config/table1.yaml):
 # 3 gas models x 2 interactions = 6 configurations on 2P/Encke. A 1 mm
-# meteoroid spins at up to kHz, so one ejection costs ~8 (up to ~70) core-s:
-# 202 per configuration (>= 200 ejected) take about 85 minutes on 2 workers.
-#   meteorot campaign config/table1_mm.yaml --per-config 302 --workers 2 --out out/table1_mm
+# meteoroid spins at up to kHz, so one ejection costs ~2.3 core-s with kernel 4
+# (3.7 x the frozen yardstick; kernel 3: ~8): the study of record's 2,000 per
+# configuration take about 3.8 h on 2 workers of a machine whose yardstick reads 0.6.
+#   meteorot campaign config/table1_mm.yaml --per-config 2000 --workers 2 --out studies/kernel4/table1_mm
 # Configuration c runs over gas_models x interactions x sizes, sizes fastest;
 # meteoroid i of configuration c draws its shape, attitude and release point
 # from SeedSequence(seed, spawn_key=(c, i)). Every key is validated on load.

@@ -117,6 +117,22 @@ def test_reference_study_draws_from_the_36_shapes():
 
 
 # -- seeds --------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["table1_cm_dm", "table1_cm_dm_unshadowed", "table1_mm"])
+def test_the_committed_study_of_record_resumes_under_this_code(name):
+    """studies/kernel4 (issue 12's study of record, README "The reference study")
+    is resumed by later sessions: its folders hold the fingerprint this code and
+    the shipped campaign file give (kernel, settings, shapes), so the resume is
+    not refused, and every stored meteoroid is a part of a complete prefix."""
+    from meteorot_ros.population.campaign import check_resumable
+    store = ResultsStore(REPO / "studies" / "kernel4" / name)
+    config = load_config(CONFIG_DIR / f"{name}.yaml")
+    manifest = store.read_manifest()
+    check_resumable(store, manifest, config.fingerprint(config.shape_paths()))
+    done = store.completed()
+    assert sorted(done) == list(range(len(config.configurations())))
+    assert all(indices == set(range(len(indices))) for indices in done.values())
+
+
 def test_meteoroid_draws_are_seeded_per_meteoroid():
     sampler = ReleaseSampler(KeplerOrbit.of(ENCKE), gas_model("M2002-050"))
     a = draw_meteoroid(5, 3, 17, 36, sampler)
