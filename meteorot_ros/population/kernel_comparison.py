@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 
-SIZES = {0.001: "1 mm", 0.01: "1 cm", 0.1: "10 cm"}
 COMPARED = ("f_median", "v_median", "tumbling_median")
 
 
@@ -26,6 +25,7 @@ def _sigma(new: dict, old: dict, name: str) -> float:
 
 def compare(old_summary: dict, folder, prefix=None) -> tuple[list[str], dict]:
     from . import report
+    from .plots import size_label
     old = {_key(c): c for c in old_summary["configurations"]}
     prefix = int(prefix or old_summary["per_config"])
     config, _, results = report.load_campaign(folder)
@@ -46,7 +46,7 @@ def compare(old_summary: dict, folder, prefix=None) -> tuple[list[str], dict]:
         for name in COMPARED:
             sigmas[name].append(z[name])
         lines.append(
-            f"| {new['gas_model']} | {new['interaction']} | {SIZES[new['size']]} | "
+            f"| {new['gas_model']} | {new['interaction']} | {size_label(new['size'])} | "
             f"{was['f_median']:.4g} ± {was['f_median_err']:.2g} | "
             f"{new['f_median']:.4g} ± {new['f_median_err']:.2g} | {z['f_median']:+.1f} | "
             f"{was['v_median']:.4g} / {new['v_median']:.4g} ({z['v_median']:+.1f}) | "
