@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from meteorot_ros.physics.drag import INTERACTIONS, check_interaction
+from meteorot_ros.physics.ejection import METHODS, IntegratorSettings
 from meteorot_ros.physics.gas import GAS_MODEL_NAMES, gas_model
 from meteorot_ros.population.orbit import DEFAULT_RELEASE_MEASURE, RELEASE_MEASURES
 from meteorot_ros.ros import topics
@@ -121,10 +122,10 @@ SIMULATOR = _table(
     Parameter("ack_timeout", DOUBLE, 60.0,
               "seconds to wait at the end for every reliable subscriber to acknowledge",
               range=(0.0, 86400.0)),
-    Parameter("method", STRING, "splitting",
+    Parameter("method", STRING, IntegratorSettings.method,
               "integrator: splitting (DOP853 to 1.3 Rc, then the exact torque-free flow "
               "between kicks, 5 steps per rotation; kernel 4) or dop853 all the way",
-              choices=("splitting", "dop853")),
+              choices=METHODS),
     Parameter("rtol", DOUBLE, 0.0,
               "relative tolerance of DOP853's step control, inside 1.3 Rc with the "
               "splitting (0: its default)",
@@ -336,7 +337,6 @@ def check_simulator(values: dict) -> None:
     for name in ("size", "density"):
         if not (math.isfinite(values[name]) and values[name] > 0.0):
             fail(name, "must be a positive number")
-    from meteorot_ros.physics.ejection import IntegratorSettings
     try:
         IntegratorSettings.from_overrides(integrator_settings(values))
     except ValueError as exc:

@@ -76,8 +76,7 @@ def test_the_shipped_config_files_hold_the_declared_defaults(node):
 
 
 def test_the_simulator_method_is_the_integrators():
-    """simulator.method offers the integrator's methods, and defaults to its default
-    (parameters cannot import the compiled physics, so the names are written there)."""
+    """simulator.method offers the integrator's methods, and defaults to its default."""
     from meteorot_ros.physics.ejection import METHODS, IntegratorSettings
     declared = parameters.SIMULATOR["method"]
     assert set(declared.choices) == set(METHODS)
