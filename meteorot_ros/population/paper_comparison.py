@@ -230,11 +230,8 @@ def _pm(value, error, digits=3):
     return f"{value:.{digits}g} +- {error:.2g}"
 
 
-def _size(d):
-    return {0.001: "1 mm", 0.01: "1 cm", 0.1: "10 cm"}.get(round(d, 6), f"{d:g} m")
-
-
 def markdown(result: dict) -> str:
+    from .plots import size_label
     lo, hi = SET_RATIO_LIMITS
     lines = ["# The reference study against the paper's Table 1", "",
              f"{result['configurations']} configurations, {result['meteoroids_ejected']} "
@@ -248,7 +245,7 @@ def markdown(result: dict) -> str:
     for row in result["row"]:
         p, o, r = row["paper"], row["ours"], row["ratio"]
         lines.append(
-            f"| {_size(row['size'])} | {p['f']:g} ({p['f_low']:g}-{p['f_high']:g}) | "
+            f"| {size_label(row['size'])} | {p['f']:g} ({p['f_low']:g}-{p['f_high']:g}) | "
             f"{_pm(*o['f'])} ({o['f_low']:.3g}-{o['f_high']:.3g}) | {r['f']:.2f} | "
             f"{p['v_ej']:g} | {_pm(*o['v_ej'])} | {r['v_ej']:.2f} | {p['xi']:.3g} | "
             f"{o['xi'][0]:.3g} +- {o['xi'][1]:.1g} | {r['xi']:.2f} | {p['delta_f']:g} % | "
@@ -267,7 +264,7 @@ def markdown(result: dict) -> str:
               "under 30 %; at 100 per set, noise alone gives about 25 %):", "",
               "| gas model | interaction | D | Delta f [%] |", "|---|---|---|---|"]
     for gas, interaction, size, value, error in result["delta_f"]:
-        lines.append(f"| {gas} | {interaction} | {_size(size)} | {value:.0f} +- {error:.0f} |")
+        lines.append(f"| {gas} | {interaction} | {size_label(size)} | {value:.0f} +- {error:.0f} |")
     lines += ["", "## What predicts a shape's spin", ""]
     for interaction, data in sorted(result["shapes"].items()):
         lines.append(f"- {interaction}: Spearman rank correlation of each shape's windmill "
