@@ -32,6 +32,9 @@ def run(args) -> int:
     print(f"campaign {summary['campaign']}: {summary['meteoroids']} meteoroids, "
           f"{summary['ejected']} ejected, {len(summary['configurations'])} configurations")
     for interaction, fit in summary["fits"].items():
+        if interaction in summary["fit_notes"]:
+            print(f"fit {summary['fit_notes'][interaction]}")
+            continue
         print(f"fit {interaction}: xi0 = {fit['xi0']:.4g} +- {fit['xi0_err']:.2g}, "
               f"beta = {fit['beta']:.4g} +- {fit['beta_err']:.2g} "
               f"({fit['n_points']} configurations)")

@@ -40,6 +40,11 @@ class AsymmetryFit:
         size = np.asarray(size, dtype=float)
         return 5.0 / math.pi * self.xi(size) * np.asarray(median_v, dtype=float) / size
 
+    @property
+    def fitted(self) -> bool:
+        """False where the law could not be fitted (fewer than two sizes, or points)."""
+        return math.isfinite(self.xi0) and math.isfinite(self.beta)
+
     def as_dict(self) -> dict:
         return dict(self.__dict__)
 
@@ -82,6 +87,21 @@ def fit_asymmetry_law(summaries) -> dict[str, AsymmetryFit]:
             xi0_err=xi0 * math.log(10.0) * e0 if np.isfinite(e0) else math.nan,
             beta_err=e1, n_points=len(rows), rms_log10_residual=rms)
     return fits
+
+
+def unfitted_reason(summaries, interaction: str) -> str:
+    """Why `fit_asymmetry_law` gave no law for `interaction`, in words."""
+    rows = [s for s in summaries if s.interaction == interaction
+            and np.isfinite(s.xi) and s.xi > 0.0]
+    sizes = sorted({float(s.size) for s in rows})
+    if len(rows) < 2:
+        return (f"{interaction}: not fitted, {len(rows)} configuration(s) with a finite xi; "
+                f"the law needs two or more")
+    if len(sizes) == 1:
+        return (f"{interaction}: not fitted, all {len(rows)} configurations are at "
+                f"D = {sizes[0]:g} m; beta needs two or more sizes (fit this campaign "
+                f"together with another, or compare it with a reference fit)")
+    return f"{interaction}: not fitted"
 
 
 def fit_deviations(summaries, fits: dict[str, AsymmetryFit]) -> list[dict]:

@@ -203,13 +203,22 @@ def markdown_table(summaries) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _fit_markdown(fits, title) -> str:
+def _fit_markdown(fits, title, summaries=None) -> str:
+    """The fits as a table; with `summaries`, each law not fitted says why below it."""
     lines = [f"### {title}", "",
              "| interaction | ξ0 | β | points | rms log10 residual |", "|---|---|---|---|---|"]
+    reasons = []
     for f in fits.values():
+        if not f.fitted:
+            lines.append(f"| {f.interaction} | not fitted | - | {f.n_points} | - |")
+            if summaries is not None:
+                reasons.append(asymmetry_law.unfitted_reason(summaries, f.interaction))
+            continue
         lines.append(f"| {f.interaction} | {format_value_error(f.xi0, f.xi0_err)} | "
                      f"{format_value_error(f.beta, f.beta_err)} | {f.n_points} | "
                      f"{f.rms_log10_residual:.3g} |")
+    if reasons:
+        lines += [""] + [f"- {r}." for r in reasons]
     return "\n".join(lines) + "\n"
 
 
@@ -284,8 +293,9 @@ def write_report(out_dir, reference=None) -> dict:
           f"Errors: bootstrap 1σ over {config.n_bootstrap} resamples.", "",
           "## Configurations", "", markdown_table(summaries),
           "## Fit: median f = (5/π) ξ0 (median v_ej / D) (D / 1 mm)^β", "",
-          _fit_markdown(fits, "This campaign"),
-          format_deviations(deviations, "Deviation from this campaign's fit"), ]
+          _fit_markdown(fits, "This campaign", summaries)]
+    if any(f.fitted for f in fits.values()):
+        md.append(format_deviations(deviations, "Deviation from this campaign's fit"))
     if ref_path is not None:
         md += [_fit_markdown(ref_fits, f"Reference ({ref_source})"),
                format_deviations(ref_deviations, f"Deviation from the reference fit "
@@ -304,6 +314,8 @@ def write_report(out_dir, reference=None) -> dict:
         "bootstrap": {"resamples": config.n_bootstrap, "seed": config.bootstrap_seed},
         "configurations": [s.as_dict() for s in summaries],
         "fits": {k: f.as_dict() for k, f in fits.items()},
+        "fit_notes": {k: asymmetry_law.unfitted_reason(summaries, k)
+                      for k, f in fits.items() if not f.fitted},
         "deviations": deviations,
         "reference": {"source": ref_source, "note": ref_note,
                       "fits": {k: f.as_dict() for k, f in ref_fits.items()},

@@ -216,6 +216,25 @@ def test_fit_recovers_exact_law():
     assert all(abs(r["deviation_percent"]) < 1e-9 for r in dev)
 
 
+def test_one_size_is_not_fitted_and_says_why():
+    from meteorot_ros.population.report import _fit_markdown
+    rows = [st.ConfigurationSummary(
+        gas, "diffuse", 0.001, 10, 10, 0, 0, 0, 0, 0, f, 0, f, 0.01 * f, f, 0, 80.0, 0,
+        4e-4, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+        for gas, f in (("M2002-050", 60.0), ("M2002-002", 200.0), ("J1995-100", 45.0))]
+    fits = asymmetry_law.fit_asymmetry_law(rows)
+    assert fits["diffuse"].n_points == 3
+    assert not fits["diffuse"].fitted
+    reason = asymmetry_law.unfitted_reason(rows, "diffuse")
+    assert "all 3 configurations are at D = 0.001 m" in reason
+    text = _fit_markdown(fits, "This campaign", rows)
+    assert "| diffuse | not fitted | - | 3 | - |" in text
+    assert reason in text and "nan" not in text
+    assert "1 configuration(s)" in asymmetry_law.unfitted_reason(rows[:1], "diffuse")
+    two_sizes = rows[:1] + [dataclasses.replace(rows[1], size=0.01)]
+    assert asymmetry_law.fit_asymmetry_law(two_sizes)["diffuse"].fitted
+
+
 def test_fit_line_hand_computed():
     # points (0,1), (1,2), (2,4): slope 1.5, intercept 5/6, residuals (1/6,-1/3,1/6)
     c0, c1, e0, e1, rms = asymmetry_law.fit_line([0, 1, 2], [1, 2, 4])
