@@ -69,11 +69,16 @@ def fit_line(x, y):
     return float(coef[0]), float(coef[1]), float(errs[0]), float(errs[1]), rms
 
 
+def _fittable(summary) -> bool:
+    """A configuration enters the fit where its xi is finite and positive."""
+    return bool(np.isfinite(summary.xi) and summary.xi > 0.0)
+
+
 def fit_asymmetry_law(summaries) -> dict[str, AsymmetryFit]:
     """xi0 and beta per interaction, fitted over every configuration with a finite xi."""
     by_interaction: dict[str, list] = {}
     for s in summaries:
-        if np.isfinite(s.xi) and s.xi > 0.0:
+        if _fittable(s):
             by_interaction.setdefault(s.interaction, []).append(s)
     fits = {}
     for interaction in sorted(by_interaction):
@@ -91,8 +96,7 @@ def fit_asymmetry_law(summaries) -> dict[str, AsymmetryFit]:
 
 def unfitted_reason(summaries, interaction: str) -> str:
     """Why `fit_asymmetry_law` gave no law for `interaction`, in words."""
-    rows = [s for s in summaries if s.interaction == interaction
-            and np.isfinite(s.xi) and s.xi > 0.0]
+    rows = [s for s in summaries if s.interaction == interaction and _fittable(s)]
     sizes = sorted({float(s.size) for s in rows})
     if len(rows) < 2:
         return (f"{interaction}: not fitted, {len(rows)} configuration(s) with a finite xi; "
