@@ -203,16 +203,16 @@ def markdown_table(summaries) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _fit_markdown(fits, title, summaries=None) -> str:
-    """The fits as a table; with `summaries`, each law not fitted says why below it."""
+def _fit_markdown(fits, title, notes=None) -> str:
+    """The fits as a table; `notes` (interaction -> why it was not fitted) go below it."""
     lines = [f"### {title}", "",
              "| interaction | ξ0 | β | points | rms log10 residual |", "|---|---|---|---|---|"]
     reasons = []
     for f in fits.values():
         if not f.fitted:
             lines.append(f"| {f.interaction} | not fitted | - | {f.n_points} | - |")
-            if summaries is not None:
-                reasons.append(asymmetry_law.unfitted_reason(summaries, f.interaction))
+            if notes and f.interaction in notes:
+                reasons.append(notes[f.interaction])
             continue
         lines.append(f"| {f.interaction} | {format_value_error(f.xi0, f.xi0_err)} | "
                      f"{format_value_error(f.beta, f.beta_err)} | {f.n_points} | "
@@ -263,6 +263,8 @@ def write_report(out_dir, reference=None) -> dict:
         raise ValueError(f"{out_dir}: the campaign has no results yet")
     summaries = campaign_summaries(frame, config)
     fits = asymmetry_law.fit_asymmetry_law(summaries)
+    fit_notes = {k: asymmetry_law.unfitted_reason(summaries, k)
+                 for k, f in fits.items() if not f.fitted}
     deviations = asymmetry_law.fit_deviations(summaries, fits)
     ref_path = _resolve_reference(reference, config, out_dir)
     if ref_path is not None:
@@ -293,7 +295,7 @@ def write_report(out_dir, reference=None) -> dict:
           f"Errors: bootstrap 1σ over {config.n_bootstrap} resamples.", "",
           "## Configurations", "", markdown_table(summaries),
           "## Fit: median f = (5/π) ξ0 (median v_ej / D) (D / 1 mm)^β", "",
-          _fit_markdown(fits, "This campaign", summaries)]
+          _fit_markdown(fits, "This campaign", fit_notes)]
     if any(f.fitted for f in fits.values()):
         md.append(format_deviations(deviations, "Deviation from this campaign's fit"))
     if ref_path is not None:
@@ -314,8 +316,7 @@ def write_report(out_dir, reference=None) -> dict:
         "bootstrap": {"resamples": config.n_bootstrap, "seed": config.bootstrap_seed},
         "configurations": [s.as_dict() for s in summaries],
         "fits": {k: f.as_dict() for k, f in fits.items()},
-        "fit_notes": {k: asymmetry_law.unfitted_reason(summaries, k)
-                      for k, f in fits.items() if not f.fitted},
+        "fit_notes": fit_notes,
         "deviations": deviations,
         "reference": {"source": ref_source, "note": ref_note,
                       "fits": {k: f.as_dict() for k, f in ref_fits.items()},

@@ -227,7 +227,7 @@ def test_one_size_is_not_fitted_and_says_why():
     assert not fits["diffuse"].fitted
     reason = asymmetry_law.unfitted_reason(rows, "diffuse")
     assert "all 3 configurations are at D = 0.001 m" in reason
-    text = _fit_markdown(fits, "This campaign", rows)
+    text = _fit_markdown(fits, "This campaign", {"diffuse": reason})
     assert "| diffuse | not fitted | - | 3 | - |" in text
     assert reason in text and "nan" not in text
     assert "1 configuration(s)" in asymmetry_law.unfitted_reason(rows[:1], "diffuse")
