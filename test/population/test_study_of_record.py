@@ -11,6 +11,7 @@ resumed and not reported) without a red test.
 
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
 
@@ -23,6 +24,12 @@ STUDY = REPO / "studies" / "kernel4"
 DOCS = REPO / "docs"
 
 
+@functools.cache
+def _study(name):
+    """(config, manifest, results) of a committed study folder, read once per run."""
+    return report.load_campaign(STUDY / name)
+
+
 def _as_json(obj):
     """The value as summary.json stores it (NaN as null, floats as JSON floats)."""
     return json.loads(json.dumps(report._clean(obj)))
@@ -31,7 +38,7 @@ def _as_json(obj):
 @pytest.mark.parametrize("name", ["table1_cm_dm", "table1_mm"])
 def test_docs_tables_are_the_report_of_the_committed_study(name):
     stored = json.loads((DOCS / name / report.SUMMARY_FILE).read_text())
-    config, manifest, frame = report.load_campaign(STUDY / name)
+    config, manifest, frame = _study(name)
     summaries = report.campaign_summaries(frame, config)
     assert stored["per_config"] == manifest["per_config"]
     assert stored["meteoroids"] == len(frame)
@@ -47,7 +54,7 @@ def test_the_study_of_record_is_complete():
     release 2,050, since some never lift off or fall back, and every
     configuration ejects at least 2,000)."""
     for name, per_config, configurations in (("table1_cm_dm", 2050, 12), ("table1_mm", 2000, 6)):
-        config, manifest, frame = report.load_campaign(STUDY / name)
+        config, manifest, frame = _study(name)
         assert manifest["per_config"] == per_config
         counts = frame.groupby("configuration").size()
         assert len(counts) == configurations == len(config.configurations())
