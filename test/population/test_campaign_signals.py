@@ -19,6 +19,7 @@ import os
 import signal
 import subprocess
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -41,17 +42,17 @@ def signal_library(tmp_path_factory, write_library):
     return root, tmp_path_factory.mktemp("signal-tables")
 
 
-def _campaign_file(library, sizes, outer_radius=100.0) -> Path:
+def _campaign_file(library, sizes, outer_radius=100.0, rtol=1e-8) -> Path:
     root, tables = library
     raw = {
         "name": "signals", "seed": 5, "per_config": 40,
         "gas_models": ["M2002-050"], "interactions": ["diffuse"],
         "sizes": sizes, "shapes": {"directory": str(root)},
         # DOP853 all the way: flights long enough to be caught mid-flight
-        "integrator": {"method": "dop853", "rtol": 1e-8, "outer_radius": outer_radius},
+        "integrator": {"method": "dop853", "rtol": rtol, "outer_radius": outer_radius},
         "table_cache": str(tables),
     }
-    path = root / f"signals-{len(sizes)}-{outer_radius:g}.yaml"
+    path = root / f"signals-{len(sizes)}-{outer_radius:g}-{rtol:g}.yaml"
     path.write_text(yaml.safe_dump(raw))
     return path
 
@@ -177,12 +178,15 @@ def test_a_signal_stops_the_campaign_at_once_and_keeps_every_finished_batch(
 
 
 def test_workers_exit_at_once_when_their_coordinator_is_killed(signal_library, tmp_path):
-    # SIGKILL cannot be handled. The workers are killed in the middle of their
-    # first 1 mm flight (past their start-up, by their CPU time), a compiled
-    # call of tens of seconds that holds the GIL: they must not go on
-    # computing batches nobody will store
+    # SIGKILL cannot be handled. The workers are killed while they fly 1 mm
+    # meteoroids to 1000 Rc at rtol 1e-10 (each flight minutes of CPU here, so
+    # whatever the machine's speed they are in the middle of a flight, not
+    # between batches, once both have used 8 CPU-s): they must not go on
+    # computing batches nobody will store. (Which mechanism ends them is the
+    # next test's business: a flight's compiled calls are short chunks, so the
+    # parent watch alone would do here.)
     out = tmp_path / "run"
-    proc = _start(_campaign_file(signal_library, [0.001]), out)
+    proc = _start(_campaign_file(signal_library, [0.001], 1000.0, rtol=1e-10), out)
     try:
         deadline = time.monotonic() + 300
         workers = []
@@ -192,8 +196,6 @@ def test_workers_exit_at_once_when_their_coordinator_is_killed(signal_library, t
                 break
             time.sleep(0.1)
         assert len(workers) == 2 and proc.poll() is None, proc.communicate()
-        assert not (out / RESULTS_DIR).is_dir() or \
-            not list((out / RESULTS_DIR).glob("part-*.parquet"))    # still in the first flights
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=60)      # not communicate(): the workers hold its pipes open
         assert not _wait_gone(workers, 5.0), "a worker outlived its killed coordinator"
@@ -202,4 +204,63 @@ def test_workers_exit_at_once_when_their_coordinator_is_killed(signal_library, t
             os.killpg(proc.pid, signal.SIGKILL)
         for pid in _workers(proc.pid):
             os.kill(pid, signal.SIGKILL)
+    assert proc.returncode == -signal.SIGKILL
+
+
+# a task that holds the GIL in a compiled call which never returns (pause(2)
+# through ctypes.PyDLL, which keeps the GIL), after writing its pid to `marker`:
+# no Python code of the worker, its parent watch included, can run again, so
+# only the parent-death signal can end it
+_GIL_HOLDER = textwrap.dedent("""
+    import ctypes, os
+    from pathlib import Path
+
+    def hold_the_gil_forever(marker):
+        Path(marker).write_text(str(os.getpid()))
+        ctypes.PyDLL(None).pause()
+""")
+
+_COORDINATOR = textwrap.dedent("""
+    import sys
+    from gil_holder import hold_the_gil_forever
+    from meteorot_ros.population.executors import bounded_pool
+    if __name__ == "__main__":
+        markers = sys.argv[1:]
+        tasks = ((k, (marker,)) for k, marker in enumerate(markers))
+        for _ in bounded_pool(hold_the_gil_forever, tasks, len(markers),
+                              in_flight=len(markers), ordered=False):
+            pass
+""")
+
+
+def test_a_worker_stuck_in_a_compiled_call_dies_with_its_killed_coordinator(tmp_path):
+    # The precondition is read, not assumed: each worker wrote its marker and
+    # then entered a call that, by construction, never gives the GIL back on
+    # any machine. With the parent-death signal disabled
+    # (executors._die_with_parent) this test fails: the workers live on.
+    (tmp_path / "gil_holder.py").write_text(_GIL_HOLDER)
+    markers = [tmp_path / f"worker-{k}.pid" for k in range(2)]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(tmp_path), str(REPO), os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.Popen([sys.executable, "-c", _COORDINATOR, *map(str, markers)],
+                            env=env, cwd=tmp_path, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    pids = []
+    try:
+        deadline = time.monotonic() + 300          # bounds a hang, nothing else
+        while time.monotonic() < deadline and proc.poll() is None and \
+                not all(m.is_file() and m.read_text() for m in markers):
+            time.sleep(0.05)
+        assert proc.poll() is None, proc.communicate()
+        pids = [int(m.read_text()) for m in markers]
+        assert sorted(pids) == sorted(_workers(proc.pid))   # the workers, in the call
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=60)
+        assert not _wait_gone(pids, 5.0), "a worker outlived its killed coordinator"
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        for pid in pids:
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)
     assert proc.returncode == -signal.SIGKILL
