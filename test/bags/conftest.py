@@ -13,6 +13,8 @@ def plan():
 @pytest.fixture(scope="module")
 def complete_bag(tmp_path_factory, plan):
     folder = tmp_path_factory.mktemp("bags") / "run1"
-    writer = write_bag(folder, plan, chunk_size=4096)
+    # chunks end by size only (no flush_interval_s): the layout test_full_disk
+    # compares with does not depend on how fast the plan was written
+    writer = write_bag(folder, plan, chunk_size=4096, flush_interval_s=None)
     assert writer.closed
     return folder

@@ -87,12 +87,12 @@ CHILD = textwrap.dedent("""
         for topic, data, log, pub in items[-3:]:
             writer.write(topic, data, log, pub)   # ... these three are not
         print("ready", flush=True)
-        time.sleep(60)
+        sys.stdin.read()                    # held until killed, however long that takes
     elif mode == "kill-auto":
         for topic, data, log, pub in items:
             writer.write(topic, data, log, pub)   # no flush: only finished chunks
         print("ready", flush=True)
-        time.sleep(60)
+        sys.stdin.read()
     else:
         # the dispositions a terminal gives; a shell starting the test run in
         # the background (no job control) hands the child SIGINT ignored
@@ -116,8 +116,10 @@ def run_child(tmp_path, mode, plan):
     script = tmp_path / "child.py"
     script.write_text(CHILD.format(repo=str(REPO), topics=TOPICS, t0=T0))
     folder = tmp_path / f"child_{mode}"
+    # stdin: a pipe the kill modes block on (it ends only with this process)
     proc = subprocess.Popen([sys.executable, str(script), str(folder), mode, str(payload)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
     line = proc.stdout.readline()
     if line.strip() != "ready":
         proc.kill()

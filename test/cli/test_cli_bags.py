@@ -21,7 +21,8 @@ def meteorot(*args):
 
 
 def _cut_bag(tmp_path, n=600):
-    with BagWriter(tmp_path / "whole", chunk_size=2048) as writer:
+    # chunks end by size only, whatever the speed: the cut lands mid-chunk
+    with BagWriter(tmp_path / "whole", chunk_size=2048, flush_interval_s=None) as writer:
         writer.add_topic("/clock", "rosgraph_msgs/msg/Clock")
         for i in range(n):
             msg = Clock()

@@ -14,7 +14,6 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -50,13 +49,12 @@ def refused_run(tmp_path):
             command += ["--output", str(out)]
         for old in processes.iterdir():
             old.unlink()
-        started = time.monotonic()
+        # "before the start" is read from what it left (no ROS log, no other
+        # process, no run folder), not timed; the timeout bounds a hang
         result = subprocess.run([*command, *map(str, args)], capture_output=True, text=True,
                                 timeout=120, env=env, cwd=tmp_path)
-        elapsed = time.monotonic() - started
         started_processes = [p.read_text() for p in processes.iterdir()]
         assert not logs.exists(), "a ROS log was written: a node was started"
-        assert elapsed < 30, f"{elapsed:.1f} s: more than a check before the start"
         return result, started_processes, out
     return run
 

@@ -67,6 +67,12 @@ def test_edit_of_a_called_file_recompiles_the_kernel(tmp_path):
     assert _run(tmp_path, guard=True) == 1.0          # fresh stamp: cache kept
 
     (pkg / "helper.py").write_text(HELPER.format(value="2.0"))
+    # Python's own cache of helper.py goes by its mtime in whole seconds and its
+    # size, which this edit keeps when it comes within the second of the first
+    # write (a fast machine, bytecode written): drop it, so that only numba's
+    # cache can serve old code
+    for pyc in (pkg / "__pycache__").glob("helper.*.pyc"):
+        pyc.unlink()
     # numba on its own: the kernel's file did not change, the stale code is served
     assert _run(tmp_path, guard=False) == 1.0
     # with the guard: the digest of kernel + helper changed, the entry is removed

@@ -236,25 +236,41 @@ def test_resume_after_sigkill_equals_uninterrupted_run(serial_run, small_raw, tm
     target = tmp_path / "killed"
     config_file = tmp_path / "small.yaml"
     config_file.write_text(yaml.safe_dump(small_raw))
+    # the coordinator stores its third part and then holds (its workers fly on)
+    # until the SIGKILL: killed mid-run by construction, however fast the
+    # machine flies the other nine
     script = textwrap.dedent(f"""
+        import signal
         from meteorot_ros.population.campaign import run_campaign
         from meteorot_ros.population.config_file import load_config
+        from meteorot_ros.population.results_store import ResultsStore
+        write_batch = ResultsStore.write_batch
+
+        def write_then_hold(self, batch, rows):
+            path = write_batch(self, batch, rows)
+            if len(list(self.results.glob("part-*.parquet"))) >= 3:
+                while True:
+                    signal.pause()
+            return path
+
         if __name__ == "__main__":
+            ResultsStore.write_batch = write_then_hold
             run_campaign(load_config({str(config_file)!r}), {str(target)!r}, batch_size=1,
                          workers={workers}, progress=False)
     """)
     env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     proc = subprocess.Popen([sys.executable, "-c", script], env=env, start_new_session=True)
     results = target / RESULTS_DIR
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + 300          # bounds a hang, nothing else
     try:
         while time.monotonic() < deadline and proc.poll() is None:
             if results.is_dir() and len(list(results.glob("part-*.parquet"))) >= 3:
                 break
             time.sleep(0.02)
         assert proc.poll() is None, "the campaign ended before it could be killed"
-        os.killpg(proc.pid, signal.SIGKILL)
     finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
     assert proc.returncode == -signal.SIGKILL
     parts = sorted(results.glob("part-*.parquet"))

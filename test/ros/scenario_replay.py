@@ -15,14 +15,16 @@ import os
 import re
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parents[1]))
 
 
-def summary_listener(done, received):
-    """This process listens to /meteorot/summary of the (other) statistics process."""
+def summary_listener(done, received, listening):
+    """This process listens to /meteorot/summary of the (other) statistics process
+    (`listening` is set once it has matched the statistics node's publisher)."""
     import rclpy
     from rclpy.serialization import deserialize_message
     from meteorot_ros.ros import conversions as conv
@@ -36,10 +38,12 @@ def summary_listener(done, received):
         received.append({"complete": complete, "summaries": summaries})
         if complete:
             done.set()
-    node.create_subscription(conv.DiagnosticArray, conv.TOPIC_SUMMARY, on_summary,
-                             qos.recorder_qos(conv.TOPIC_SUMMARY), raw=True)
+    sub = node.create_subscription(conv.DiagnosticArray, conv.TOPIC_SUMMARY, on_summary,
+                                   qos.recorder_qos(conv.TOPIC_SUMMARY), raw=True)
     while not done.is_set() and rclpy.ok():
         rclpy.spin_once(node, timeout_sec=0.1)
+        if sub.get_publisher_count() > 0:
+            listening.set()
     node.destroy_node()
     rclpy.shutdown()
 
@@ -49,14 +53,20 @@ def main():
     bag, out, rate = sys.argv[1], Path(sys.argv[2]), sys.argv[3]
     sim = sys.argv[4:5] == ["sim"]
     env = dict(os.environ)
-    done, received = threading.Event(), []
-    listener = threading.Thread(target=summary_listener, args=(done, received), daemon=True)
+    done, received, listening = threading.Event(), [], threading.Event()
+    listener = threading.Thread(target=summary_listener, args=(done, received, listening),
+                                daemon=True)
     listener.start()
     stats = subprocess.Popen(
         [sys.executable, "-m", "meteorot_ros.ros.statistics_node", "--ros-args",
          "-p", f"bag_path:={out}", "-p", "n_bootstrap:=200", "-p", "drain_timeout:=20.0",
          *(["-p", "use_sim_time:=true"] if sim else [])],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    # the replay starts once the listener hears the statistics node, so that
+    # discovery cannot lose it a summary, however slow (the deadline bounds a hang)
+    deadline = time.monotonic() + 120
+    while not listening.wait(0.05) and stats.poll() is None and time.monotonic() < deadline:
+        pass
     replay = subprocess.run([sys.executable, str(HERE / "cli_main.py"), "replay", bag,
                              "--rate", rate, "--wait-for-subscribers", "1",
                              *(["--use-sim-time"] if sim else [])],
@@ -66,7 +76,7 @@ def main():
     except subprocess.TimeoutExpired:
         stats.kill()
         stats_out, _ = stats.communicate()
-    done.wait(10)
+    done.wait(60)                       # set at once when the final summary came
     match = re.search(r"published (\d+) messages in ([0-9.]+) s", replay.stdout)
     print(json.dumps({"replay_status": replay.returncode, "statistics_status": stats.returncode,
                       "play_seconds": float(match.group(2)) if match else None,

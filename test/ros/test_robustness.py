@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import sys
-import time
 
 import pytest
 
@@ -60,9 +59,15 @@ def _decode_all(bag, allow_incomplete=False):
     return n
 
 
+# a population no machine flies while the scenario waits for two recorded
+# final states (at most its 120 s deadline; here about 0.1 s a meteoroid): the
+# signal comes mid-run by construction, not because the recorder is quick enough
+MID_RUN_COUNT = 1_000_000
+
+
 @pytest.mark.parametrize("signame", ["INT", "TERM", "KILL"])
 def test_recorder_signalled_mid_run(signame, tmp_path, ros_env, rock_mesh):
-    params = _params_file(tmp_path / "params.yaml", rock_mesh, count=40)
+    params = _params_file(tmp_path / "params.yaml", rock_mesh, count=MID_RUN_COUNT)
     result = run_isolated([sys.executable, HERE / "scenario_signal.py", tmp_path, signame,
                            params], ros_env, timeout=150)
     report = json.loads(result.stdout.strip().splitlines()[-1])
@@ -70,7 +75,7 @@ def test_recorder_signalled_mid_run(signame, tmp_path, ros_env, rock_mesh):
     bag = tmp_path / "bag"
     states = [m for m in read_bag(bag, topics=[conv.TOPIC_FINAL_STATE],
                                   allow_incomplete=signame == "KILL")]
-    assert 2 <= len(states) < 40, "the signal came mid-run"
+    assert 2 <= len(states) < MID_RUN_COUNT, "the signal came mid-run"
     if signame in ("INT", "TERM"):
         # a clean close: footer, summary, metadata.yaml; any reader opens it
         assert report["statistics_status"] == 0, report
@@ -111,35 +116,74 @@ def _start(module, env, *args):
     ("statistics", ["-p", "shards:=0"], "shards"),
 ])
 def test_bad_parameters_are_refused_at_start_up(node, args, named, ros_env):
-    started = time.monotonic()
+    # "at start-up": status 2 comes only from building the node (a ValueError
+    # in runtime.node_main), before it runs; the timeout bounds a hang, nothing else
     result = run_isolated(_start(f"meteorot_ros.ros.{node}_node", ros_env, *args), ros_env,
-                          timeout=60, check=False)
+                          timeout=120, check=False)
     assert result.returncode == 2, (result.returncode, result.stdout, result.stderr)
     assert named in result.stderr and "error" in result.stderr, result.stderr
     assert "Traceback" not in result.stderr
-    assert time.monotonic() - started < 30
 
 
 RATE = 0.5
 
 
-def test_replay_republishes_with_timing_and_clock(pipeline_run, tmp_path, ros_env):
+def _player_schedule(bag, topics, monkeypatch):
+    """When BagPlayer.play sends each message of `topics`, on a clock that only
+    its own waits advance (no DDS): its schedule, whatever the machine's speed."""
+    import threading
+    import types
+    from meteorot_ros.ros import replay
+    clock = types.SimpleNamespace(now=0.0)
+
+    class Stop:
+        def is_set(self):
+            return False
+
+        def wait(self, delay):
+            clock.now += delay
+            return False
+
+    sent = []
+    pub = types.SimpleNamespace(publish=lambda data: sent.append(clock.now))
+    player = types.SimpleNamespace(bag=bag, topics=topics, allow_incomplete=False, rate=RATE,
+                                   clock_from_stamps=False, pubs={t: pub for t in topics},
+                                   published={t: 0 for t in topics}, done=threading.Event())
+    monkeypatch.setattr(replay, "time", types.SimpleNamespace(monotonic=lambda: clock.now))
+    replay.BagPlayer.play(player, Stop())
+    return sent
+
+
+def test_replay_republishes_with_timing_and_clock(pipeline_run, tmp_path, ros_env,
+                                                  monkeypatch):
     """`meteorot replay BAG --rate 0.5 --use-sim-time` into a fresh statistics
     node with use_sim_time true: it records the same messages and derives the
     same statistics, paced at half the recorded speed, with the bag's /clock,
     and ends by itself although its clock stops with the last /clock."""
+    import itertools
     reference, _ = pipeline_run
     result = run_isolated([sys.executable, HERE / "scenario_replay.py", reference / "bag",
                            tmp_path / "replayed", str(RATE), "sim"], ros_env, timeout=120)
     report = json.loads(result.stdout.strip().splitlines()[-1])
     original = bag_info(reference / "bag")
     replayed = bag_info(tmp_path / "replayed")
-    for topic in map(resolve, conv.SIMULATOR_TOPICS):
+    topics = [resolve(t) for t in conv.SIMULATOR_TOPICS]
+    for topic in topics:
         assert replayed.topics[topic].message_count == original.topics[topic].message_count
-    expected = original.duration_ns * 1e-9 / RATE
-    assert report["play_seconds"] == pytest.approx(expected, rel=0.25, abs=0.6)
-    # the replayed messages arrived with the original spacing, stretched by 1/rate
-    assert replayed.duration_ns * 1e-9 == pytest.approx(expected, rel=0.25, abs=0.6)
+    # the player's schedule (the topics it plays: those whose message package is
+    # installed): each message at its recorded offset / RATE, the original
+    # spacing stretched by 1/rate (one the bag stores behind a later one goes
+    # out right after that one)
+    from meteorot_ros.ros.replay import _importable
+    played = sorted(t for t, i in original.topics.items() if _importable(i.msgtype))
+    logs = [r.log_time_ns for r in read_bag(reference / "bag", topics=played)]
+    due = [(log - logs[0]) * 1e-9 / RATE for log in logs]
+    schedule = _player_schedule(reference / "bag", played, monkeypatch)
+    assert schedule == pytest.approx(list(itertools.accumulate(due, max)), abs=1e-9)
+    # the real play kept to it: its waits are never shorter, so it lasted at least
+    # the schedule (0.005: the report's %.2f); a loaded machine only makes it
+    # later, which bounds nothing but a hang
+    assert report["play_seconds"] >= schedule[-1] - 0.005, (report["play_seconds"], schedule[-1])
     from meteorot_ros.cli.stats import bag_statistics
     from ros_helpers import same
     assert same(bag_statistics(tmp_path / "replayed")[0], bag_statistics(reference / "bag")[0])

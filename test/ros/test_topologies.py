@@ -153,7 +153,7 @@ def test_a_run_with_sim_time_completes(pipeline_run, tmp_path, ros_env, rock_mes
     reference, _ = pipeline_run
     out = tmp_path / "sim_time"
     meteorot_run(out, ros_env, rock_mesh, "--set", "simulator.use_sim_time=true",
-                 "--set", "statistics.use_sim_time=true", timeout=120)
+                 "--set", "statistics.use_sim_time=true")
     params = (out / "params.yaml").read_text()
     assert params.count("use_sim_time: true") == 2
     assert bag_info(out / "bag").complete
