@@ -42,3 +42,12 @@
     max_time: 0.0                 # flight time limit [s] (0: integrator default)
     max_steps: 0                  # step limit (0: integrator default)
     exit_when_done: true
+    # co-simulation (docs/ros-interface.md, "Co-simulation")
+    autostart: true               # configure + activate at start (false: wait for a manager)
+    clock_mode: batch             # batch | paced | follow (follow needs use_sim_time: true)
+    clock_rate: 50.0              # paced: /clock messages per wall second
+    real_time_factor: 1.0         # paced: sim seconds per wall second (may change at run time)
+    lookahead: -1.0               # paced/follow: publish at most this far ahead [s] (-1: follow one sample_interval, paced 0)
+    release_rate: 0.0             # releases per sim second, Poisson (0: one after another)
+    max_in_flight: 100000         # most meteoroids in flight at once
+    diagnostics_period: 1.0       # [s] of wall time between /diagnostics (0: none)

@@ -13,3 +13,4 @@
     parent_frame: world           # the comet frame's parent on the bag's /tf_static
     topics: [meteorot/final_state, meteorot/inertia, meteorot/odometry,
             meteorot/wrench, meteorot/marker, /clock]
+    autostart: true               # configure + activate at start (false: wait for a manager)

@@ -386,6 +386,7 @@ def _run_composed(param_file, params, args, env) -> int:
         statistics = simulator = None
         try:
             statistics = StatisticsNode()
+            runtime.autostart(statistics)
             simulator = SimulatorNode()
             executor = MultiThreadedExecutor(num_threads=2)
             executor.add_node(statistics)

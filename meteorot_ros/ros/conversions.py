@@ -45,6 +45,7 @@ from geometry_msgs.msg import (Inertia, InertiaStamped, Point, Pose, Quaternion,
                                Vector3, WrenchStamped)
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker
 
@@ -55,7 +56,7 @@ from meteorot_ros.shape_library.meshes import decimate_mesh  # noqa: F401  (the 
 from meteorot_ros.ros.topics import (SIMULATOR_TOPICS, TOPIC_CLOCK,  # noqa: F401
                                      TOPIC_FINAL_STATE, TOPIC_INERTIA, TOPIC_MARKER,
                                      TOPIC_ODOMETRY, TOPIC_SUMMARY, TOPIC_WRENCH,
-                                     interface_name)
+                                     TOPIC_SWARM, TOPIC_DIAGNOSTICS, interface_name)
 from meteorot_ros.ros.topics import TOPIC_TF, TOPIC_TF_STATIC  # noqa: F401
 
 COMET_FRAME = "comet"
@@ -74,6 +75,8 @@ TOPIC_TYPES = {
     TOPIC_MARKER: Marker,
     TOPIC_CLOCK: Clock,
     TOPIC_SUMMARY: DiagnosticArray,
+    TOPIC_SWARM: PointCloud2,
+    TOPIC_DIAGNOSTICS: DiagnosticArray,
 }
 
 
@@ -498,3 +501,47 @@ def summary_from_msg(msg: DiagnosticArray) -> tuple[dict, bool]:
 
 def outcome_is_final(outcome: str) -> bool:
     return outcome in {o.value for o in Outcome}
+
+
+# --- the swarm: every meteoroid in flight at one tick ---------------------------
+
+# one point per meteoroid: its id, position and velocity in `comet` (the
+# Odometry's pose and comet-frame velocity of the same sample), spin frequency,
+# and time_offset: the sample's stamp minus the message's (the tick) [s]
+SWARM_FIELDS = (("id", PointField.UINT32, "<u4"), ("x", PointField.FLOAT64, "<f8"),
+                ("y", PointField.FLOAT64, "<f8"), ("z", PointField.FLOAT64, "<f8"),
+                ("vx", PointField.FLOAT64, "<f8"), ("vy", PointField.FLOAT64, "<f8"),
+                ("vz", PointField.FLOAT64, "<f8"), ("spin_frequency", PointField.FLOAT64, "<f8"),
+                ("time_offset", PointField.FLOAT64, "<f8"))
+SWARM_DTYPE = np.dtype([(name, code) for name, _, code in SWARM_FIELDS])
+
+
+def swarm_row(sample, meteoroid_id: int, release=None, time_offset: float = 0.0) -> tuple:
+    """One swarm point of a TrajectorySample (the pose turned as `published_pose`)."""
+    position, _ = published_pose(sample.position, sample.attitude, release)
+    velocity = rotate(release, sample.velocity) if release is not None else sample.velocity
+    spin = float(np.linalg.norm(sample.angular_velocity)) / (2.0 * np.pi)
+    return (int(meteoroid_id), *map(float, position), *map(float, velocity), spin,
+            float(time_offset))
+
+
+def swarm_cloud(stamp_ns: int, rows) -> PointCloud2:
+    """The meteorot/swarm PointCloud2 (frame `comet`) of `rows` (`swarm_row`)."""
+    data = np.array(list(rows), dtype=SWARM_DTYPE)
+    msg = PointCloud2()
+    msg.header.stamp = stamp_from_ns(stamp_ns)
+    msg.header.frame_id = COMET_FRAME
+    msg.height, msg.width = 1, len(data)
+    msg.fields = [PointField(name=name, offset=SWARM_DTYPE.fields[name][1], datatype=kind,
+                             count=1) for name, kind, _ in SWARM_FIELDS]
+    msg.is_bigendian = False
+    msg.point_step = SWARM_DTYPE.itemsize
+    msg.row_step = msg.point_step * len(data)
+    msg.data = data.tobytes()
+    msg.is_dense = True
+    return msg
+
+
+def swarm_points(msg: PointCloud2) -> np.ndarray:
+    """The structured array (SWARM_DTYPE) of a meteorot/swarm message."""
+    return np.frombuffer(bytes(msg.data), dtype=SWARM_DTYPE, count=msg.width * msg.height)

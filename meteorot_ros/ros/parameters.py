@@ -66,6 +66,8 @@ def _table(*params: Parameter) -> dict:
     return {p.name: p for p in params}
 
 
+CLOCK_MODES = ("batch", "paced", "follow")
+
 SIMULATOR = _table(
     Parameter("gas_model", STRING, "M2002-050", "gas ejection model",
               choices=tuple(GAS_MODEL_NAMES)),
@@ -135,6 +137,34 @@ SIMULATOR = _table(
     Parameter("max_steps", INTEGER, 0, "step limit (0: the integrator's default)",
               range=(0, 2**62)),
     Parameter("exit_when_done", BOOL, True, "end the node after the population"),
+    # co-simulation (docs/ros-interface.md, "Co-simulation")
+    Parameter("autostart", BOOL, True,
+              "configure and activate at start (false: stay unconfigured for a lifecycle "
+              "manager)"),
+    Parameter("clock_mode", STRING, "batch",
+              "batch: flights as fast as the integrators go on the simulator's own axis, "
+              "/clock published per sample; paced: /clock at clock_rate Hz of wall time, "
+              "advancing real_time_factor x wall time; follow: the host publishes /clock "
+              "(needs use_sim_time true)", choices=CLOCK_MODES),
+    Parameter("clock_rate", DOUBLE, 50.0, "paced: /clock messages per second of wall time",
+              range=(0.1, 10000.0)),
+    Parameter("real_time_factor", DOUBLE, 1.0,
+              "paced: simulation seconds per second of wall time", range=(1e-6, 1e9),
+              read_only=False),
+    Parameter("lookahead", DOUBLE, -1.0,
+              "paced / follow: how far ahead of the clock a sample may be published [s] "
+              "(-1: the mode's default, one sample_interval in follow so that a tf lookup "
+              "at the host's now can interpolate, 0 in paced)", range=(-1.0, 1e9)),
+    Parameter("release_rate", DOUBLE, 0.0,
+              "releases per second of simulation time at seeded Poisson times, so that "
+              "flights overlap (0: each release at the end of the previous flight)",
+              range=(0.0, 1e6)),
+    Parameter("max_in_flight", INTEGER, 100_000,
+              "most meteoroids in flight at once (a release waits for a free place)",
+              range=(1, 10_000_000)),
+    Parameter("diagnostics_period", DOUBLE, 1.0,
+              "seconds of wall time between /diagnostics reports (0: none)",
+              range=(0.0, 3600.0)),
 )
 
 STATISTICS = _table(
@@ -161,6 +191,9 @@ STATISTICS = _table(
               "frame the comet frame hangs under on the bag's /tf_static"),
     Parameter("topics", STRING_ARRAY, topics.SIMULATOR_TOPICS,
               "topics to record (relative names resolve in the node's namespace)"),
+    Parameter("autostart", BOOL, True,
+              "configure and activate at start (false: stay unconfigured for a lifecycle "
+              "manager)"),
 )
 
 NODES = {"simulator": SIMULATOR, "statistics": STATISTICS}
@@ -321,10 +354,21 @@ def check_parent_frame(node: str, values: dict) -> None:
 
 
 def check_simulator(values: dict) -> None:
-    """The simulator's rules beyond kinds and ranges; ValueError naming the parameter."""
+    """The simulator's rules beyond kinds and ranges; ValueError naming the parameter.
+
+    `use_sim_time` (rclpy's own parameter) counts where `values` holds it.
+    """
     check_parent_frame("simulator", values)
     def fail(name, why):
         raise ValueError(f"parameter simulator.{name}: {values[name]!r} {why}")
+
+    if values.get("clock_mode") == "follow" and not values.get("use_sim_time", False):
+        fail("clock_mode", "needs use_sim_time true (follow: the node clock is the "
+                           "host's /clock; allowed: use_sim_time:=true, or clock_mode "
+                           "batch or paced)")
+    if values.get("clock_mode", "batch") != "batch" and values["sample_interval"] <= 0.0:
+        fail("clock_mode", "needs sample_interval > 0 (paced and follow publish samples "
+                           "as the clock reaches them)")
 
     try:
         gas_model(values["gas_model"])

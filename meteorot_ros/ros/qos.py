@@ -74,6 +74,10 @@ def publisher_qos(topic: str, depth: int = TRAJECTORY_DEPTH) -> QoSProfile:
         return summary_qos()
     if topic == conv.TOPIC_CLOCK:
         return clock_qos(depth)
+    if topic == conv.TOPIC_DIAGNOSTICS:         # what diagnostic_aggregator expects
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
     return trajectory_qos(depth)
 
 

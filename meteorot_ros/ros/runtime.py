@@ -7,6 +7,9 @@ statistics node its bag) before rclpy shuts down. `spin` is that loop,
 `start_worker` the daemon thread a node's long job runs in, and `node_main`
 the whole main() of a node process (`simulator_node`, `statistics_node`);
 `meteorot run --composed` and `meteorot replay` use the same pieces.
+`autostart` takes a managed (lifecycle) node through configure and activate
+when its `autostart` parameter is true (docs/ros-interface.md,
+"Co-simulation"); `node_main(..., start=autostart)` does so at start-up.
 
 rclpy is imported inside the functions, so that `start_worker` and
 `install_stop_signals` cost nothing in a process that starts no node.
@@ -75,6 +78,75 @@ def spin(target, stop: threading.Event, until=None) -> bool:
             own.remove_node(target)
 
 
+def linger(target, stop: threading.Event, seconds: float) -> None:
+    """Go on spinning `target` for `seconds` (or until `stop`): what a node
+    has just sent (a service reply) goes out before the process ends."""
+    import time
+    deadline = time.monotonic() + seconds
+    spin(target, stop, until=lambda: time.monotonic() >= deadline)
+
+
+def autostart(node) -> None:
+    """Configure and activate a lifecycle node whose `autostart` parameter is
+    true (undeclared: true, the contract's default); false leaves it
+    unconfigured for a lifecycle manager.
+
+    A refused transition is a ValueError with the node's reason: its
+    `configure_error` (or `activate_error`) attribute where it keeps one,
+    else the transition's result. A node that is no lifecycle node (no
+    trigger_configure) is left as it is, and so is a transition already made
+    (a node configured or active before the call). Call it before the node
+    spins (the transitions run in the calling thread)."""
+    if not hasattr(node, "trigger_configure"):
+        return
+    if node.has_parameter("autostart") and not node.get_parameter("autostart").value:
+        return
+    from rclpy.lifecycle import TransitionCallbackReturn
+    for transition, attribute, start in (("configure", "configure_error", "unconfigured"),
+                                         ("activate", "activate_error", "inactive")):
+        if node._state_machine.current_state[1] != start:
+            continue                    # done already (a second call changes nothing)
+        result = getattr(node, f"trigger_{transition}")()
+        if result != TransitionCallbackReturn.SUCCESS:
+            reason = getattr(node, attribute, None)
+            raise ValueError(reason or f"{transition} transition of "
+                                       f"{node.get_fully_qualified_name()} "
+                                       f"failed ({result.to_label()})")
+
+
+def refuse_invalid_transitions(node) -> None:
+    """Make a lifecycle node's change_state service answer success false to a
+    transition its current state does not have (cleanup from active, ...).
+
+    rclpy's own handler lets rcl_lifecycle's RCLError escape: the client gets
+    no reply and the exception ends the node's executor (and process). Call
+    once, after LifecycleNode.__init__; a node without the service (or no
+    lifecycle node) is left as it is."""
+    service = getattr(node, "_service_change_state", None)
+    if service is None:
+        return
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    handler = service.callback
+
+    def change_state(request, response):
+        try:
+            return handler(request, response)
+        except _rclpy.RCLError:
+            state = node._state_machine.current_state[1]
+            wanted = request.transition.label or f"id {request.transition.id}"
+            node.get_logger().warning(
+                f"transition {wanted} refused: not available from state {state}")
+            response.success = False
+            return response
+    service.callback = change_state
+
+
+def autostarted(node):
+    """`autostart(node)`, then the node (for a `node_main` make_node)."""
+    autostart(node)
+    return node
+
+
 def start_worker(target, *args, name: str | None = None, quiet: bool = False
                  ) -> threading.Thread:
     """Run target(*args) in a started daemon thread; returns the thread.
@@ -94,10 +166,11 @@ def start_worker(target, *args, name: str | None = None, quiet: bool = False
     return thread
 
 
-def node_main(label: str, make_node, run, args=None) -> int:
+def node_main(label: str, make_node, run, args=None, start=None) -> int:
     """The main() of a node process; returns its exit status.
 
-    In a `session`, `make_node()` builds the node: a ValueError (a bad
+    In a `session`, `make_node()` builds the node, then `start(node)` (when
+    given: e.g. `autostart`) starts it: a ValueError of either (a bad
     parameter) prints "<label>: error: ..." and gives status 2. Then
     `run(node, stop)` spins it and returns the status; the node is destroyed
     in any case, before rclpy shuts down.
@@ -109,6 +182,12 @@ def node_main(label: str, make_node, run, args=None) -> int:
             print(f"{label}: error: {exc}", file=sys.stderr)
             return 2
         try:
+            if start is not None:
+                try:
+                    start(node)
+                except ValueError as exc:
+                    print(f"{label}: error: {exc}", file=sys.stderr)
+                    return 2
             return run(node, stop)
         finally:
             node.destroy_node()

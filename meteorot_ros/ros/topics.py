@@ -24,10 +24,12 @@ TOPIC_INERTIA = "meteorot/inertia"
 TOPIC_MARKER = "meteorot/marker"
 TOPIC_SUMMARY = "meteorot/summary"
 TOPIC_CLOCK = "/clock"
+TOPIC_SWARM = "meteorot/swarm"          # every meteoroid in flight, one message per tick
+TOPIC_DIAGNOSTICS = "/diagnostics"      # the simulator's health (diagnostic_msgs convention)
 
 # every topic of the interface
 TOPICS = (TOPIC_FINAL_STATE, TOPIC_ODOMETRY, TOPIC_WRENCH, TOPIC_INERTIA, TOPIC_MARKER,
-          TOPIC_CLOCK, TOPIC_SUMMARY)
+          TOPIC_CLOCK, TOPIC_SUMMARY, TOPIC_SWARM, TOPIC_DIAGNOSTICS)
 # the simulator's streams, which the statistics node records
 SIMULATOR_TOPICS = (TOPIC_FINAL_STATE, TOPIC_INERTIA, TOPIC_ODOMETRY, TOPIC_WRENCH,
                     TOPIC_MARKER, TOPIC_CLOCK)

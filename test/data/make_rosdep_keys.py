@@ -24,7 +24,7 @@ CANDIDATES = [
     "rclpy", "builtin_interfaces", "std_msgs", "geometry_msgs", "nav_msgs",
     "visualization_msgs", "diagnostic_msgs", "rosgraph_msgs", "rcl_interfaces",
     "ament_index_python", "launch", "launch_ros", "tf2_msgs", "rosbag2", "ros2bag",
-    "launch_testing", "launch_testing_ros",
+    "launch_testing", "launch_testing_ros", "sensor_msgs", "std_srvs", "lifecycle_msgs",
     # Python dependencies (setup.py install_requires and the test extra)
     "python3-numpy", "python3-scipy", "python3-numba", "python3-numba-pip",
     "python3-trimesh", "python3-trimesh-pip", "python3-embreex", "python3-embreex-pip",

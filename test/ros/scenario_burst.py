@@ -47,6 +47,7 @@ def main():
         Parameter("shape", value=rock), Parameter("sample_interval", value=0.0),
         Parameter("publish_clock", value=False), Parameter("count", value=n),
         Parameter("ack_timeout", value=120.0)])
+    node.trigger_configure()        # publishers, not the emitter (that is activate)
     node.wait_for_subscribers()
     started = time.monotonic()
     for i in range(n):

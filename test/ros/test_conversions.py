@@ -153,7 +153,7 @@ def test_summary_round_trip():
 
 def test_every_stream_uses_a_standard_type():
     standard = ("diagnostic_msgs", "nav_msgs", "geometry_msgs", "visualization_msgs",
-                "rosgraph_msgs")
+                "rosgraph_msgs", "sensor_msgs")
     for topic, cls in conv.TOPIC_TYPES.items():
         assert conv.type_name(cls).split("/")[0] in standard, topic
         assert conv.message_class(conv.type_name(cls)) is cls
