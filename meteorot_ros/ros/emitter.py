@@ -20,8 +20,8 @@ sample at time t since release stamped R + t. Release times:
 
 With `aligned` (every mode but batch) releases fall on the tick grid
 origin + k * sample_interval, and sample k of a flight belongs to the k-th
-tick after its release: the node publishes each tick as one swarm message of
-every meteoroid in flight there. The integrator takes sample k at the first
+tick after its release (the tick at or before it): the node publishes each
+tick as one swarm message of every meteoroid in flight there. The integrator takes sample k at the first
 step past k * sample_interval (it never shortens a step for a sample, so a
 sampled flight is the campaign's flight, bit for bit), so a sample's stamp
 is its tick plus a fraction of one step; the swarm carries that offset per
@@ -139,12 +139,15 @@ class Schedule:
             self._last_end_s = t_s + duration
             end = int(round(self._last_end_s * 1e9))
         else:
-            # released on a tick; sample k belongs to the k-th tick after it (the
-            # integrator takes it at the first step past k * sample_interval)
+            # released on a tick; the integrator takes sample k at the first step
+            # at or past k * sample_interval
             t = self.next_release_ns(earliest_ns) if at_ns is None else self._on_grid(int(at_ns))
             stamps = [t + int(round(float(s) * 1e9)) for s in sample_times]
-            ticks = [t + k * self.interval_ns if self.aligned else stamp
-                     for k, stamp in enumerate(stamps)]
+            # the tick a sample belongs to: the last one at or before it (with more
+            # than one tick in a step, the ticks it stepped over have no sample of it)
+            dt = self.interval_ns * 1e-9
+            ticks = [t + math.floor(float(s) / dt + 1e-9) * self.interval_ns
+                     if self.aligned else stamp for s, stamp in zip(sample_times, stamps)]
             end = max([t + int(round(duration * 1e9)), *stamps])
             self._last_end_s = end * 1e-9
         if len(ticks) > 1:
@@ -155,7 +158,9 @@ class Schedule:
         self._last_end_ns = end
         if self.rate > 0.0 and at_ns is None:
             gap = self._rng.exponential(1.0 / self.rate)
-            self._next_poisson_ns = max(self._next_poisson_ns, t) + int(round(gap * 1e9))
+            # the Poisson clock runs on its own: a release rounded up to its tick,
+            # or held for a free place, does not push the later ones back
+            self._next_poisson_ns += int(round(gap * 1e9))
         self._push(flight)
         return flight
 

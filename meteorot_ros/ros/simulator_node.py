@@ -38,6 +38,7 @@ from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import rclpy
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -58,13 +59,62 @@ NODE_NAME = "simulator"
 PARAMETERS = parameters.declarations(NODE_NAME)
 
 
+class SampleTrack:
+    """A flight's TrajectorySamples packed into one float64 array (n x 20).
+
+    160 bytes a sample instead of about 1 kB as objects: a 1 cm flight
+    sampled at 10 Hz holds about 50,000 samples, and thousands of flights may
+    be in flight at once. Indexing gives a TrajectorySample back (the same
+    floats, bit for bit)."""
+
+    WIDTH = 20      # t, position 3, velocity 3, attitude 4, angular velocity 3, force 3, torque 3
+
+    def __init__(self):
+        self._rows = []
+        self.data = np.empty((0, self.WIDTH))
+
+    def append(self, sample) -> None:
+        self._rows.append(np.concatenate((
+            (sample.t,), sample.position, sample.velocity, sample.attitude,
+            sample.angular_velocity, sample.force, sample.torque)))
+
+    def pack(self) -> "SampleTrack":
+        if self._rows:
+            self.data = np.vstack([self.data, np.array(self._rows)])
+            self._rows = []
+        return self
+
+    def __len__(self) -> int:
+        return len(self.data) + len(self._rows)
+
+    @property
+    def times(self):
+        return self.pack().data[:, 0]
+
+    def __getitem__(self, k: int):
+        from meteorot_ros.physics.ejection import TrajectorySample
+        row = self.pack().data[k]
+        return TrajectorySample(t=float(row[0]), position=row[1:4], velocity=row[4:7],
+                                attitude=row[7:11], angular_velocity=row[11:14],
+                                force=row[14:17], torque=row[17:20])
+
+    def __iter__(self):
+        return (self[k] for k in range(len(self)))
+
+    def __getstate__(self):
+        return {"data": self.pack().data}
+
+    def __setstate__(self, state):
+        self._rows, self.data = [], state["data"]
+
+
 @dataclass
 class MemberResult:
     """One integrated meteoroid, as the publisher needs it."""
 
     index: int
     state: object                       # FinalState
-    samples: list                       # TrajectorySample, sample_interval apart
+    samples: SampleTrack                # sample_interval apart (plus release and end)
     mass: float
     inertia: tuple
     mesh: tuple                         # decimated (vertices, faces) for the Marker
@@ -114,14 +164,14 @@ def _context(params: dict):
 def integrate_member(params: dict, index: int) -> MemberResult:
     """Integrate meteoroid `index` of the population (also in a worker process)."""
     ctx = _context(params)
-    samples = []
+    samples = SampleTrack()
     interval = float(params["sample_interval"])
     flight = ctx.fly(ctx.configurations[0], int(params["configuration"]), int(index),
                      sample_interval=interval if interval > 0.0 else None,
                      on_sample=samples.append if interval > 0.0 else None)
     body = flight.body
     mesh = conv.decimate_mesh(body.vertices, body.faces, int(params["marker_triangles"]))
-    return MemberResult(index=int(index), state=flight.state, samples=samples,
+    return MemberResult(index=int(index), state=flight.state, samples=samples.pack(),
                         mass=float(body.mass), inertia=tuple(float(v) for v in body.inertia),
                         mesh=mesh)
 
@@ -604,7 +654,7 @@ class SimulatorNode(LifecycleNode):
 
     def _flight_of(self, schedule, result, earliest=None, at=None):
         return schedule.release(result.state.meteoroid_id, result.index, result,
-                                [s.t for s in result.samples] if conv.TOPIC_ODOMETRY
+                                result.samples.times if conv.TOPIC_ODOMETRY
                                 in self.pubs else [], result.state.flight_time,
                                 earliest_ns=earliest, at_ns=at)
 

@@ -160,7 +160,7 @@ def case_lifecycle(host, out: Path, rock: str) -> dict:
     sim = simulator_params(rock, autostart=False, clock_mode="paced", real_time_factor=500.0,
                            release_rate=0.002, count=count)
     stats = {"autostart": False, "bag_path": str(out / "bag"), "exit_when_complete": False,
-             "n_bootstrap": 0, "use_sim_time": True}
+             "n_bootstrap": 50, "use_sim_time": True, "summary_file": str(out / "summary.json")}
     procs = [start("statistics_node", stats, out / "statistics.log"),
              start("simulator_node", sim, out / "simulator.log")]
     report = {"states": {}, "transitions": {}}
@@ -287,6 +287,24 @@ def case_follow(host, out: Path, rock: str) -> dict:
         stop_all(procs[1:])                     # the simulator, then the recorder
         stop_all(procs[:1])
         done.set()
+    # the follow-mode bag replayed onto this graph, the host's clock gone: the
+    # only /clock is the bag's (its log times are sim time: --rate 100)
+    ticker.join(timeout=5)
+    host.destroy_publisher(host.clock_pub)
+    with host.lock:
+        clocks_before = len(host.clocks)
+    replay = subprocess.Popen([sys.executable, "-m", "meteorot_ros.cli", "replay",
+                               str(out / "bag"), "--rate", "100", "--wait-for-subscribers", "0"],
+                              stdout=(out / "replay.log").open("w"), stderr=subprocess.STDOUT)
+    publishers = []
+    while replay.poll() is None and len(publishers) < 3000:
+        publishers.append(host.count_publishers("/clock"))
+        time.sleep(0.01)
+    replay.wait(timeout=120)
+    with host.lock:
+        report["replayed_clocks"] = len(host.clocks) - clocks_before
+    report["replay_status"] = replay.returncode
+    report["replay_clock_publishers"] = sorted(set(publishers))
     lookahead = int(60 * NS)
     with host.lock:
         odometry = [(t, c, conv.meteoroid_id_of(m), conv.stamp_to_ns(m.header.stamp))

@@ -15,7 +15,7 @@ import sys
 
 import pytest
 
-from ros_helpers import HERE, run_isolated
+from ros_helpers import HERE, run_isolated, same
 from meteorot_ros import cli
 
 
@@ -50,6 +50,29 @@ def test_a_lifecycle_client_drives_both_nodes_and_a_pause_changes_no_result(
     assert diff["meteoroids"]["matched"] == 12, diff["meteoroids"]
     assert diff["meteoroids"]["agree"], diff["meteoroids"]
     del status      # the trajectories' stamps differ (the pause): only the states count
+    # the sim-time bag: its log times are on the stamps' axis, and the
+    # independent reader and `meteorot stats` agree with the live statistics
+    bag = tmp_path / "lifecycle" / "bag"
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with AnyReader([bag], default_typestore=store) as reader:
+        logged = {}
+        for connection, log_time, raw in reader.messages():
+            logged.setdefault(connection.topic, []).append(log_time)
+            if connection.topic == "/meteorot/final_state":
+                msg = reader.deserialize(raw, connection.msgtype)
+                stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+                assert log_time >= stamp
+    assert all(t < 10**15 for times in logged.values() for t in times)    # sim, not wall
+    assert all(times == sorted(times) for times in logged.values())
+    stats_json = tmp_path / "stats.json"
+    assert cli.main(["stats", str(bag), "--json", str(stats_json)]) == 0
+    capsys.readouterr()
+    live = json.loads((tmp_path / "lifecycle" / "summary.json").read_text())["summaries"]
+    offline = json.loads(stats_json.read_text())
+    offline = offline.get("summaries", offline)
+    assert same(offline, live)
 
 
 def test_a_configure_that_breaks_a_rule_fails_and_leaves_the_node_unconfigured(
@@ -69,6 +92,9 @@ def test_following_the_host_clock(tmp_path, ros_env, rock_mesh):
     assert report["during_pause_beyond"] == 0
     # no meteoroid lost a sample: each is taken at the first step past k x 60 s
     assert report["largest_gap_s"] < 1.5 * 60.0
+    # its bag replays onto a graph whose only /clock is the bag's
+    assert report["replay_status"] == 0 and report["replayed_clocks"] > 0
+    assert report["replay_clock_publishers"] in ([0, 1], [1])
 
 
 @pytest.mark.slow     # measures wall-clock rates: its verdict needs an unloaded machine
