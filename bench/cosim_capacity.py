@@ -266,7 +266,9 @@ def main(argv=None):
     parser.add_argument("--factors", default="1,10,100,1000,10000")
     parser.add_argument("--swarm-hz", type=float, default=10.0)
     parser.add_argument("--window", type=float, default=60.0)
-    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--workers", type=int, default=2,
+                        help="integrator processes (1: in the node process itself, where "
+                             "each compiled call holds the GIL while samples wait)")
     parser.add_argument("--minutes", type=float, default=10.0)
     parser.add_argument("--ramp-timeout", type=float, default=900.0)
     parser.add_argument("--out", help="folder for logs and the soak's bag")

@@ -25,12 +25,20 @@ TUMBLING_SAMPLES = 4096        # midpoint samples over a quarter nutation period
 
 
 def rotate(q_xyzw, vector) -> np.ndarray:
-    """Rotate a body-frame vector into the comet frame by q = (x, y, z, w)."""
-    x, y, z, w = q_xyzw
-    v = np.asarray(vector, dtype=float)
-    u = np.array([x, y, z])
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+    """Rotate a body-frame vector into the comet frame by q = (x, y, z, w).
+
+    v + w t + u x t with t = 2 u x v, written out on floats: the same
+    products and sums, in the same order, as numpy's cross product (so the
+    same bits), at a tenth of its cost for one 3-vector (it runs for every
+    published sample)."""
+    x, y, z, w = (float(c) for c in q_xyzw)
+    vx, vy, vz = (float(c) for c in vector)
+    tx = 2.0 * (y * vz - z * vy)
+    ty = 2.0 * (z * vx - x * vz)
+    tz = 2.0 * (x * vy - y * vx)
+    return np.array([vx + w * tx + (y * tz - z * ty),
+                     vy + w * ty + (z * tx - x * tz),
+                     vz + w * tz + (x * ty - y * tx)])
 
 
 def quaternion_multiply(a_xyzw, b_xyzw) -> np.ndarray:

@@ -35,6 +35,7 @@ for the bag, `tf_message` builds the live message where tf2_msgs exists.
 from __future__ import annotations
 
 import dataclasses
+import math
 import typing
 
 import numpy as np
@@ -516,13 +517,15 @@ SWARM_FIELDS = (("id", PointField.UINT32, "<u4"), ("x", PointField.FLOAT64, "<f8
 SWARM_DTYPE = np.dtype([(name, code) for name, _, code in SWARM_FIELDS])
 
 
-def swarm_row(sample, meteoroid_id: int, release=None, time_offset: float = 0.0) -> tuple:
-    """One swarm point of a TrajectorySample (the pose turned as `published_pose`)."""
-    position, _ = published_pose(sample.position, sample.attitude, release)
-    velocity = rotate(release, sample.velocity) if release is not None else sample.velocity
-    spin = float(np.linalg.norm(sample.angular_velocity)) / (2.0 * np.pi)
-    return (int(meteoroid_id), *map(float, position), *map(float, velocity), spin,
-            float(time_offset))
+def swarm_row(odometry: Odometry, sample, time_offset: float = 0.0) -> tuple:
+    """One swarm point: the Odometry's position and comet-frame velocity (the
+    very floats a subscriber reads from it), the sample's spin frequency."""
+    p = odometry.pose.pose.position
+    v = odometry_velocity_comet(odometry)
+    wx, wy, wz = (float(c) for c in sample.angular_velocity)
+    spin = math.sqrt(wx * wx + wy * wy + wz * wz) / (2.0 * math.pi)
+    return (meteoroid_id_from_frame(odometry.child_frame_id), p.x, p.y, p.z,
+            float(v[0]), float(v[1]), float(v[2]), spin, float(time_offset))
 
 
 def swarm_cloud(stamp_ns: int, rows) -> PointCloud2:

@@ -57,6 +57,7 @@ class Flight:
     next_sample: int = 0            # the first sample not yet published
     finished: bool = False          # its final state has been published
     marked: bool = False            # a Marker of it was published (delete it at the end)
+    release: object = None          # the node's: its release rotation, computed once
 
 
 @dataclass(order=True)

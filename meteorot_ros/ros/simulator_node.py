@@ -602,7 +602,9 @@ class SimulatorNode(LifecycleNode):
         marker_every = int(self.params["marker_every"])
         with_marker = conv.TOPIC_MARKER in self.pubs and marker_every > 0 \
             and k % marker_every == 0
-        release = conv.release_quaternion(result.state)
+        if flight.release is None:
+            flight.release = conv.release_quaternion(result.state)
+        release = flight.release
         self.limiter.take(2 + int(clock) + int(with_marker), stop)
         stamp = conv.stamp_from_ns(stamp_ns)
         if clock:
@@ -624,7 +626,7 @@ class SimulatorNode(LifecycleNode):
             self._publish(conv.TOPIC_MARKER, marker)
             flight.marked = True
         offset = (flight.stamps[k] - tick) * 1e-9 if tick is not None else 0.0
-        return conv.swarm_row(sample, mid, release, offset)
+        return conv.swarm_row(odometry, sample, offset)
 
     def _publish_end(self, flight, stamp_ns: int, clock_now: bool, stop) -> None:
         state = flight.result.state
@@ -861,9 +863,11 @@ class SimulatorNode(LifecycleNode):
                     # every sample of a tick lies within one sample_interval after it
                     next_stamp = self.schedule.next_stamp()
                     window_end = self._swarm_tick + self.schedule.interval_ns
-                    if horizon >= window_end or (
-                            (next_stamp is None or next_stamp >= window_end)
-                            and self.schedule.next_release_ns() > self._swarm_tick):
+                    # once every sample of the tick is out, and no release can still
+                    # fall on it (the clock is past it, or the next is later)
+                    if (next_stamp is None or next_stamp >= window_end) and (
+                            horizon >= window_end
+                            or self.schedule.next_release_ns() > self._swarm_tick):
                         self._flush_swarm(self._swarm_tick, self.clock.shift_ns)
                 group = self.schedule.pop_due(horizon)
                 if group is not None:

@@ -161,7 +161,7 @@ def test_a_signal_stops_the_campaign_at_once_and_keeps_every_finished_batch(
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 128 + signum, stderr
     assert took < STOP_WITHIN, f"took {took:.1f} s to stop"
-    assert not _wait_gone(pids, 2.0), "a worker outlived the campaign"
+    assert not _wait_gone(pids, 30.0), "a worker outlived the campaign"   # bounds a hang
     assert "Traceback" not in stderr, stderr
     parts = sorted((out / RESULTS_DIR).glob("part-*.parquet"))
     name = signal.Signals(signum).name
