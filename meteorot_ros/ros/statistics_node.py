@@ -52,7 +52,6 @@ ends. SIGINT and SIGTERM close the bag cleanly too.
 
 from __future__ import annotations
 
-import struct
 import sys
 import threading
 import time
@@ -67,6 +66,7 @@ from meteorot_ros.ros import conversions as conv
 from meteorot_ros.ros import parameters
 from meteorot_ros.ros import qos as qos_mod
 from meteorot_ros.ros import runtime
+from meteorot_ros.ros.cdr_stamp import cdr_stamp_ns, leading_stamp_ns
 
 NODE_NAME = "statistics"
 
@@ -78,27 +78,6 @@ PARAMETERS = parameters.declarations(NODE_NAME)
 # seconds the process keeps serving after the shutdown transition (the reply
 # to the change_state request) before it ends
 FINALIZED_LINGER = 1.0
-
-_STAMPED_FIRST = ("std_msgs/Header", "builtin_interfaces/Time")
-
-
-def leading_stamp_ns(msg_class) -> bool:
-    """Whether the CDR of `msg_class` starts with a time (a std_msgs/Header,
-    or a builtin_interfaces/Time as rosgraph_msgs/Clock does)."""
-    fields = list(msg_class.get_fields_and_field_types().values())
-    return bool(fields) and fields[0] in _STAMPED_FIRST
-
-
-def cdr_stamp_ns(data) -> int | None:
-    """The leading builtin_interfaces/Time of a CDR message [ns] (its
-    header.stamp, or a Clock's clock): two 32-bit integers right after the
-    4-byte encapsulation header; None for bytes too short to hold one."""
-    if len(data) < 12:
-        return None
-    sec, nanosec = struct.unpack_from("<iI" if data[1] & 1 else ">iI", data, 4)
-    ns = sec * 1_000_000_000 + nanosec
-    return ns if ns > 0 else None
-
 
 class StatisticsNode(LifecycleNode):
     def __init__(self, *, node_name: str = NODE_NAME, **kwargs):
@@ -197,9 +176,6 @@ class StatisticsNode(LifecycleNode):
             resolved = self.resolve_topic_name(topic)
             self.counts[resolved] = 0
             self._stamped[resolved] = leading_stamp_ns(conv.topic_type(topic))
-            self._subs.append(self.create_subscription(
-                conv.topic_type(topic), topic, self._make_callback(resolved),
-                qos_mod.recorder_qos(topic), raw=True))
         # the completion / summary timer runs on the steady clock: with
         # use_sim_time the node clock follows /clock, which stops with the last
         # simulator message, and a timer on it would never fire again
@@ -221,8 +197,20 @@ class StatisticsNode(LifecycleNode):
             self.destroy_publisher(self.summary_pub)
             self.summary_pub = None
 
+    def _subscribe(self):
+        """The subscriptions, at the first activate: a simulator that waits for
+        its subscribers (wait_for_subscribers) does not start before the
+        recorder records, so nothing is dropped between configure and activate."""
+        for topic in self.params["topics"]:
+            resolved = self.resolve_topic_name(topic)
+            self._subs.append(self.create_subscription(
+                conv.topic_type(topic), topic, self._make_callback(resolved),
+                qos_mod.recorder_qos(topic), raw=True))
+
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         with self._lock:
+            if not self._subs:
+                self._subscribe()
             self._active = True
         self.get_logger().info("active: recording" + (
             f" ({self.dropped_inactive} messages dropped while inactive so far)"

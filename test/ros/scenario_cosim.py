@@ -37,6 +37,7 @@ from sensor_msgs.msg import PointCloud2
 from std_srvs.srv import SetBool, Trigger
 
 from meteorot_ros.ros import conversions as conv
+from meteorot_ros.ros import swarm
 
 NS = 1_000_000_000
 DEEP = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100_000,
@@ -361,7 +362,6 @@ def case_emitter(host, out: Path, rock: str) -> dict:
         wait_until(lambda: len(host.inertia) >= 3, 60, "releases")
         time.sleep(8.0)
         answer = host.call(SetBool, "/simulator/set_emitting", SetBool.Request(data=False))
-        stopped = time.monotonic()
         report["set_emitting"] = answer.success
         with host.lock:
             ids_before = set(ids_of(host.inertia))
@@ -399,7 +399,7 @@ def case_emitter(host, out: Path, rock: str) -> dict:
     mismatches, widest, in_swarms = 0, 0, set()
     for msg in swarms:
         stamp = conv.stamp_to_ns(msg.header.stamp)
-        points = conv.swarm_points(msg)
+        points = swarm.swarm_points(msg)
         widest = max(widest, len(points))
         for p in points:
             at = stamp + int(round(p["time_offset"] * NS))
@@ -422,7 +422,7 @@ def case_emitter(host, out: Path, rock: str) -> dict:
             last[i] = max(last.get(i, 0), stamp)
     missing = sum(1 for stamp, at in odometry.items() for i in at
                   if stamp != last[i] and (i, stamp) not in in_swarms
-                  and i in {int(q) for m in swarms for q in conv.swarm_points(m)["id"]})
+                  and i in {int(q) for m in swarms for q in swarm.swarm_points(m)["id"]})
     report.update(swarms=len(swarms), widest_swarm=widest, swarm_mismatches=mismatches,
                   swarm_missing=missing)
     keys = set()

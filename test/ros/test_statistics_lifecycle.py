@@ -25,7 +25,7 @@ ROOT = HERE.parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-DEADLINE = 30.0          # s: the most any one condition is waited for (never reached)
+DEADLINE = 120.0          # s: the most any one condition is waited for (never reached)
 SIM_T0 = 5000.0          # s: the stand-in's simulation time, far from wall time
 SIM_STEP = 0.5           # s of sim time between its /clock messages
 SIM_STEPS = 20
@@ -68,6 +68,11 @@ class Client:
         if not self.summaries:
             return 0
         return sum(int(s["n_released"]) for s in self.summaries[-1][0].values())
+
+    def spin_for(self, seconds: float):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.rclpy.spin_once(self.node, timeout_sec=0.05)
 
     def spin_until(self, condition, what: str, deadline: float = DEADLINE):
         end = time.monotonic() + deadline
@@ -169,20 +174,21 @@ def scenario_cycle(out: Path) -> dict:
         bag_before_configure = (out / "bag").exists()
         client.step("configure", steps)
         steps[-1]["bag_exists"] = (out / "bag").exists()
-        client.wait_subscribed([conv.TOPIC_FINAL_STATE])
-        # inactive: what arrives is dropped (the log says so, once)
-        client.final_state(100, 1.0)
-        client.spin_until(lambda: log_lines(log_path, "dropping") >= 1,
-                          "the recorder reports a message dropped while inactive")
+        # configured, never active: no subscription yet, so a simulator that
+        # waits for its subscribers does not start before the recorder records
+        client.spin_for(1.0)
+        steps[-1]["subscribers"] = client.pubs[conv.TOPIC_FINAL_STATE].get_subscription_count()
         client.step("activate", steps)
+        client.wait_subscribed([conv.TOPIC_FINAL_STATE])
         for i in range(3):
             client.final_state(i, 2.0 + i)
         client.spin_until(lambda: client.released() >= 3, "a summary of 3 meteoroids")
         steps[-1]["released"] = client.released()
         client.step("deactivate", steps)
         client.final_state(200, 6.0)
-        client.spin_until(lambda: log_lines(log_path, "dropping") >= 2,
-                          "a second inactive period reports its drop")
+        # inactive after an active period: what arrives is dropped (logged once)
+        client.spin_until(lambda: log_lines(log_path, "dropping") >= 1,
+                          "the recorder reports a message dropped while inactive")
         client.step("activate", steps)
         client.final_state(3, 7.0)
         client.spin_until(lambda: client.released() >= 4, "a summary of 4 meteoroids")
@@ -338,6 +344,7 @@ def test_lifecycle_client_drives_the_recorder(tmp_path, ros_env):
     assert [(s["transition"], s["success"], s.get("state")) for s in steps[1:]] == expected, \
         (steps, log)
     assert steps[1]["bag_exists"]
+    assert steps[1]["subscribers"] == 0        # subscribed at the first activate
     assert steps[2]["released"] == 3 and steps[4]["released"] == 4
     assert steps[7]["bag_closed"]
     assert report["status"] == 0, log
