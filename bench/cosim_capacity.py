@@ -159,9 +159,11 @@ def trial(host, env, out: Path, *, in_flight, factor, swarm_hz, window, workers,
     """One trial at `in_flight` meteoroids and real-time factor `factor`."""
     host.reset()
     sample_interval = factor / swarm_hz
-    # releases no faster than the integrators give them (about 1.5 flights per
-    # wall second and worker at 10 Hz sampling, measured here)
-    release_rate = 1.2 * workers / factor
+    # releases fast enough to reach the target within half a flight (a 1 cm
+    # flight lasts about 5,000 s of sim time), but no faster than the
+    # integrators give them: about 1.5 flights per wall second and worker at
+    # 10 Hz sampling, measured here (the ramp's lateness is reported apart)
+    release_rate = max(1.2 * workers, 2.0 * in_flight * factor / 5000.0) / factor
     params = {"clock_mode": "paced", "real_time_factor": float(factor), "clock_rate": 50.0,
               "sample_interval": sample_interval, "release_rate": release_rate,
               "max_in_flight": in_flight, "count": in_flight if record else 0,

@@ -435,7 +435,36 @@ def case_emitter(host, out: Path, rock: str) -> dict:
     return report
 
 
-CASES = {"lifecycle": case_lifecycle, "refused": case_refused, "follow": case_follow,
+def case_waiting(_host, out: Path, rock: str) -> dict:
+    """wait_for_subscribers counts final-state subscribers only: a listener of
+    the odometry alone does not start the simulator (it gives up after
+    subscriber_timeout, naming the stream); one of the final states does."""
+    from rclpy.node import Node as PlainNode
+    report = {}
+    for listens in ("odometry", "final_state"):
+        node = PlainNode(f"listener_{listens}")
+        finals = []
+        if listens == "odometry":
+            node.create_subscription(Odometry, "meteorot/odometry", lambda m: None, DEEP)
+        else:
+            node.create_subscription(DiagnosticArray, "meteorot/final_state",
+                                     finals.append, LATCHED)
+        log = out / f"simulator-{listens}.log"
+        proc = start("simulator_node", simulator_params(
+            rock, count=1, exit_when_done=True, subscriber_timeout=3.0), log)
+        try:
+            deadline = time.monotonic() + 180      # bounds a hang, nothing else
+            while proc.poll() is None and time.monotonic() < deadline:
+                rclpy.spin_once(node, timeout_sec=0.05)
+            report[listens] = {"status": proc.poll(), "final_states": len(finals),
+                               "log": log.read_text()[-1500:]}
+        finally:
+            stop_all([proc])
+            node.destroy_node()
+    return report
+
+
+CASES = {"waiting": case_waiting, "lifecycle": case_lifecycle, "refused": case_refused, "follow": case_follow,
          "paced": case_paced, "emitter": case_emitter}
 
 
@@ -443,6 +472,9 @@ def main():
     case, out, rock = sys.argv[1], Path(sys.argv[2]), sys.argv[3]
     out.mkdir(parents=True, exist_ok=True)
     rclpy.init()
+    if case == "waiting":                   # no host: its subscriptions would count
+        print(json.dumps(case_waiting(None, out, rock)), flush=True)
+        os._exit(0)
     host = Host(subscribe_wrench=case != "emitter")
     executor = MultiThreadedExecutor(num_threads=2)
     executor.add_node(host)

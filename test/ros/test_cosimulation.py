@@ -125,3 +125,12 @@ def test_the_emitter_overlaps_flights_and_obeys_its_services(tmp_path, ros_env, 
                 "finished", "late_samples", "backpressure_waits"):
         assert key in report["diagnostic_keys"]
     assert report["last_diagnostics"]["clock_mode"] == "paced"
+
+
+def test_wait_for_subscribers_counts_final_state_subscribers_only(tmp_path, ros_env, rock_mesh):
+    report = scenario("waiting", tmp_path, ros_env, rock_mesh)
+    odometry_only, final_states = report["odometry"], report["final_state"]
+    assert odometry_only["status"] == 1 and odometry_only["final_states"] == 0
+    assert "subscriber(s) of /meteorot/final_state" in odometry_only["log"]
+    assert final_states["status"] == 0, final_states["log"]
+    assert final_states["final_states"] == 2        # the meteoroid and population_complete
