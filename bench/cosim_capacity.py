@@ -23,10 +23,13 @@ achieved within 5 %. `capacity` raises the number in flight at factor 1
 until a trial fails; `factor` raises the factor at a fixed number in flight.
 
 `soak` runs the first figure for --minutes with the statistics node recording
-a bag (final states, inertia, swarm, odometry), then raises the real-time
-factor (a parameter settable at run time) so that every flight ends, and
-reports the recorder's memory growth per minute (after the first minute),
-messages published against recorded per topic and final states lost.
+a bag (final states, inertia, swarm, odometry, with use_sim_time): flights
+cut at max_time = 120 s of sim time (a final state with outcome time_limit)
+and released at in_flight / 120 per second, so that about `in_flight` are in
+flight while meteoroids end all the time and the population ends with the
+soak. It reports the recorder's memory growth per minute (after the first
+minute), messages published against recorded per topic, late samples, and
+final states received against released.
 
 Prints one JSON object per trial and a summary line; --json FILE writes them.
 """
@@ -47,6 +50,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 NS = 1_000_000_000
+SOAK_FLIGHT = 120.0     # s of sim time: the soak's flights end at max_time
 
 
 def _value(v) -> str:
@@ -73,9 +77,9 @@ def rss_kib(pid: int):
 class Host:
     """The host side: subscriptions and counters (rclpy, this process)."""
 
-    def __init__(self):
+    def __init__(self, odometry: bool = False):
         import rclpy
-        from rclpy.executors import MultiThreadedExecutor
+        from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         from diagnostic_msgs.msg import DiagnosticArray
@@ -96,11 +100,12 @@ class Host:
         self.reset()
         n = self.node
         n.create_subscription(DiagnosticArray, "meteorot/final_state", self._final, latched)
-        n.create_subscription(Odometry, "meteorot/odometry", self._odometry, deep)
+        if odometry:                         # a host reads the swarm; a recorder all
+            n.create_subscription(Odometry, "meteorot/odometry", self._odometry, deep)
         n.create_subscription(PointCloud2, "meteorot/swarm", self._swarm, deep)
         n.create_subscription(Clock, "/clock", self._clock, deep)
         n.create_subscription(DiagnosticArray, "/diagnostics", self._diagnostics, deep)
-        self.executor = MultiThreadedExecutor(num_threads=2)
+        self.executor = SingleThreadedExecutor()
         self.executor.add_node(n)
         threading.Thread(target=self.executor.spin, daemon=True).start()
 
@@ -155,7 +160,7 @@ class Host:
 
 
 def trial(host, env, out: Path, *, in_flight, factor, swarm_hz, window, workers,
-          ramp_timeout, record=False, soak_minutes=0.0) -> dict:
+          ramp_timeout, settle=10.0, record=False, soak_minutes=0.0) -> dict:
     """One trial at `in_flight` meteoroids and real-time factor `factor`."""
     host.reset()
     sample_interval = factor / swarm_hz
@@ -164,9 +169,20 @@ def trial(host, env, out: Path, *, in_flight, factor, swarm_hz, window, workers,
     # integrators give them: about 1.5 flights per wall second and worker at
     # 10 Hz sampling, measured here (the ramp's lateness is reported apart)
     release_rate = max(1.2 * workers, 2.0 * in_flight * factor / 5000.0) / factor
+    count = 0
+    extra = {}
+    if record:
+        # the soak: flights cut at SOAK_FLIGHT s of sim time (outcome
+        # time_limit, a final state like any other), released at the rate that
+        # keeps `in_flight` in flight, so that meteoroids end all the time and
+        # the population ends after --minutes: the whole stream is counted
+        release_rate = in_flight / SOAK_FLIGHT
+        count = int(release_rate * soak_minutes * 60.0 * factor)
+        extra = {"max_time": SOAK_FLIGHT}
     params = {"clock_mode": "paced", "real_time_factor": float(factor), "clock_rate": 50.0,
               "sample_interval": sample_interval, "release_rate": release_rate,
-              "max_in_flight": in_flight, "count": in_flight if record else 0,
+              "max_in_flight": 2 * in_flight if record else in_flight, "count": count,
+              **extra,
               "workers": workers, "marker_every": 0, "max_publish_rate": 1.0e6,
               "wait_for_subscribers": 1 + int(record), "exit_when_done": True,
               "trajectory_depth": 100_000, "seed": 11, "diagnostics_period": 1.0,
@@ -196,6 +212,8 @@ def trial(host, env, out: Path, *, in_flight, factor, swarm_hz, window, workers,
             d = host.snapshot()["diag"]
             if d and int(d.get("in_flight", 0)) >= in_flight:
                 break
+            if record and d and float(d.get("sim_time", 0.0)) > SOAK_FLIGHT + 1.0:
+                break                           # the soak: past the first flight time
             if simulator.poll() is not None:
                 raise RuntimeError(f"the simulator ended: {simulator.returncode}")
             time.sleep(0.2)
@@ -204,12 +222,16 @@ def trial(host, env, out: Path, *, in_flight, factor, swarm_hz, window, workers,
                           diagnostics=host.snapshot()["diag"])
             return result
         result["ramp_s"] = round(time.monotonic() - started, 1)
-        time.sleep(2.0)                          # one diagnostics period past the ramp
+        # past the ramp, the integrators fill their queue ahead (12 flights with 2
+        # workers) and then idle until a flight ends: the window starts after that
+        time.sleep(settle)
         first = host.snapshot()
         rss = []
-        duration = window if not soak_minutes else soak_minutes * 60.0
+        duration = window if not soak_minutes else soak_minutes * 60.0 - SOAK_FLIGHT
         end = time.monotonic() + duration
+        in_flight_seen = []
         while time.monotonic() < end:
+            in_flight_seen.append(int(host.snapshot()["diag"].get("in_flight", 0)))
             time.sleep(min(5.0, max(0.0, end - time.monotonic())))
             if recorder is not None:
                 rss.append((round(time.monotonic() - first["wall"], 1), rss_kib(recorder.pid)))
@@ -221,8 +243,10 @@ def trial(host, env, out: Path, *, in_flight, factor, swarm_hz, window, workers,
         result.update(
             window_s=round(wall, 1), late_in_window=late,
             late_in_ramp=int(first["diag"]["late_samples"]),
+            lateness_max_s=float(last["diag"].get("lateness_max_s", "nan")),
             factor_achieved=round(achieved, 4),
             in_flight_end=int(last["diag"]["in_flight"]),
+            in_flight_min_max=[min(in_flight_seen), max(in_flight_seen)],
             swarm_per_s=round((last["swarms"] - first["swarms"]) / wall, 2),
             swarm_width=round((last["swarm_points"] - first["swarm_points"])
                               / max(1, last["swarms"] - first["swarms"]), 1),
@@ -235,8 +259,7 @@ def trial(host, env, out: Path, *, in_flight, factor, swarm_hz, window, workers,
             if len(after) >= 2:
                 result["recorder_growth_kib_per_min"] = round(
                     (after[-1][1] - after[0][1]) / ((after[-1][0] - after[0][0]) / 60.0), 1)
-            # every flight ends quickly now: the population completes
-            host.set_parameter("simulator", "real_time_factor", 2000.0)
+            # the last releases fly their SOAK_FLIGHT s; then the population completes
             simulator.wait(timeout=1200)
             recorder.wait(timeout=600)
             summary = json.loads((out / "summary.json").read_text())
@@ -245,6 +268,7 @@ def trial(host, env, out: Path, *, in_flight, factor, swarm_hz, window, workers,
                           lost={t: n - counts.get(t, 0) for t, n in expected.items()
                                 if counts.get(t, 0) != n},
                           final_states_received=host.snapshot()["finals"],
+                          released=count,
                           meteoroids_in_summary=summary.get("meteoroids"))
         return result
     finally:
@@ -273,6 +297,8 @@ def main(argv=None):
                              "each compiled call holds the GIL while samples wait)")
     parser.add_argument("--minutes", type=float, default=10.0)
     parser.add_argument("--ramp-timeout", type=float, default=900.0)
+    parser.add_argument("--settle", type=float, default=10.0,
+                        help="seconds between reaching the target and the window")
     parser.add_argument("--out", help="folder for logs and the soak's bag")
     parser.add_argument("--json", help="also write the trials here")
     args = parser.parse_args(argv)
@@ -287,7 +313,7 @@ def main(argv=None):
     counts = [int(n) for n in args.in_flight.split(",")]
     trials = []
     common = dict(swarm_hz=args.swarm_hz, window=args.window, workers=args.workers,
-                  ramp_timeout=args.ramp_timeout)
+                  ramp_timeout=args.ramp_timeout, settle=args.settle)
     if args.mode == "capacity":
         for n in counts:
             trials.append(trial(host, env, out, in_flight=n, factor=1.0, **common))
@@ -316,7 +342,7 @@ def main(argv=None):
         summary = (f"soak {args.minutes:g} min at {counts[0]} in flight: late "
                    f"{t.get('late_in_window')}, recorder growth "
                    f"{t.get('recorder_growth_kib_per_min')} KiB/min, lost {t.get('lost')}, "
-                   f"final states {t.get('final_states_received')} of {counts[0]}")
+                   f"final states {t.get('final_states_received')} of {t.get('released')}")
     print(summary, flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps({"trials": trials, "summary": summary}, indent=1))

@@ -37,6 +37,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+NO_TICK = -1             # the tick of a sample that belongs to none (a flight's last)
+
 # spawn-key tag of the release-time generator: the meteoroids' own draws use
 # SeedSequence(seed, spawn_key=(configuration, index)), two entries
 RELEASE_KEY = 0x52454C   # "REL"
@@ -51,9 +53,9 @@ class Flight:
     index: int
     result: object                  # the node's MemberResult
     release_ns: int
-    stamps: list                    # ns, one per sample, non-decreasing
+    stamps: np.ndarray              # int64 ns, one per sample, non-decreasing
     end_ns: int                     # release_ns + flight time
-    ticks: list                     # per sample: the stamp of its tick (None: no tick)
+    ticks: np.ndarray               # int64 per sample: the stamp of its tick (NO_TICK: none)
     next_sample: int = 0            # the first sample not yet published
     finished: bool = False          # its final state has been published
     marked: bool = False            # a Marker of it was published (delete it at the end)
@@ -135,24 +137,28 @@ class Schedule:
             # one flight in flight, so each regular sample is a tick of its own
             t_s = self._last_end_s
             t = int(round(t_s * 1e9))
-            stamps = [int(round((t_s + float(s)) * 1e9)) for s in sample_times]
-            ticks = list(stamps) if self.interval_ns > 0 else [None] * len(stamps)
+            times = np.asarray(sample_times, dtype=float)
+            stamps = np.round((t_s + times) * 1e9).astype(np.int64)
+            ticks = stamps.copy() if self.interval_ns > 0 else np.full(len(stamps), NO_TICK)
             self._last_end_s = t_s + duration
             end = int(round(self._last_end_s * 1e9))
         else:
             # released on a tick; the integrator takes sample k at the first step
             # at or past k * sample_interval
             t = self.next_release_ns(earliest_ns) if at_ns is None else self._on_grid(int(at_ns))
-            stamps = [t + int(round(float(s) * 1e9)) for s in sample_times]
+            times = np.asarray(sample_times, dtype=float)
+            stamps = t + np.round(times * 1e9).astype(np.int64)
             # the tick a sample belongs to: the last one at or before it (with more
             # than one tick in a step, the ticks it stepped over have no sample of it)
-            dt = self.interval_ns * 1e-9
-            ticks = [t + math.floor(float(s) / dt + 1e-9) * self.interval_ns
-                     if self.aligned else stamp for s, stamp in zip(sample_times, stamps)]
-            end = max([t + int(round(duration * 1e9)), *stamps])
+            if self.aligned:
+                dt = self.interval_ns * 1e-9
+                ticks = t + np.floor(times / dt + 1e-9).astype(np.int64) * self.interval_ns
+            else:
+                ticks = stamps.copy()
+            end = max(t + int(round(duration * 1e9)), int(stamps.max(initial=t)))
             self._last_end_s = end * 1e-9
         if len(ticks) > 1:
-            ticks[-1] = None        # the last sample: where the flight left the domain
+            ticks[-1] = NO_TICK     # the last sample: where the flight left the domain
         flight = Flight(int(meteoroid_id), int(index), result, t, stamps, end, ticks)
         self.flights[flight.meteoroid_id] = flight
         self.released += 1
@@ -167,7 +173,7 @@ class Schedule:
 
     def _push(self, flight: Flight) -> None:
         k = flight.next_sample
-        stamp = flight.stamps[k] if k < len(flight.stamps) else flight.end_ns
+        stamp = int(flight.stamps[k]) if k < len(flight.stamps) else flight.end_ns
         self._order += 1
         heapq.heappush(self._events, _Event(stamp, self._order, flight))
 

@@ -29,6 +29,7 @@ class SimClock:
         self.shift_ns = 0
         self.rate = float(params["clock_rate"])
         self.factor = float(params["real_time_factor"])
+        self.interval = float(params["sample_interval"])
         look = float(params["lookahead"])
         if look < 0.0:
             look = float(params["sample_interval"]) if mode == "follow" else 0.0
@@ -102,10 +103,18 @@ class SimClock:
         return now + self.lookahead_ns
 
     def late_after_ns(self) -> int:
-        """How far the clock may be past a stamp when its sample goes out, on time:
-        paced, one /clock period (the clock reaches a stamp between two ticks);
-        follow, nothing (samples go out up to `lookahead` before their stamp)."""
-        return int(self.factor / self.rate * 1e9) if self.mode == "paced" else 0
+        """How far the clock may be past a stamp when its sample goes out, on time.
+
+        paced: one tick (the larger of one /clock period and one
+        sample_interval): a sample is late once it misses its tick, i.e. the
+        integrators or the publisher fell behind; the smaller delays of a
+        loaded machine (scheduling) are reported apart, as the largest
+        lateness. follow: nothing (samples go out up to `lookahead` before
+        their stamp, and late once the host clock has passed it).
+        """
+        if self.mode != "paced":
+            return 0
+        return int(max(self.factor / self.rate, self.interval) * 1e9)
 
     def tick_due(self) -> bool:
         """paced: time for the next /clock message."""

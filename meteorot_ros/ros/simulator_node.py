@@ -68,6 +68,7 @@ class SimulatorNode(SimulatorStreams, LifecycleNode):
         self.pubs, self.published, self.tf_pubs = {}, {}, {}
         self.backpressure_waits = 0
         self.late_samples = 0
+        self.lateness_max_ns = 0                # the most the clock was past a stamp sent
         self.limiter = RateLimiter(self.params["max_publish_rate"])
         self.done = threading.Event()
         self.error = None

@@ -21,6 +21,7 @@ from rclpy._rclpy_pybind11 import RCLError
 from meteorot_ros.ros import conversions as conv
 from meteorot_ros.ros import qos as qos_mod
 from meteorot_ros.ros import swarm
+from meteorot_ros.ros.emitter import NO_TICK
 from meteorot_ros.ros.population_member import MemberBody, MemberResult
 from meteorot_ros.ros.sim_time import SIM_EPOCH_NS
 
@@ -129,7 +130,7 @@ class SimulatorStreams:
             marker.header.stamp = stamp
             self._publish(conv.TOPIC_MARKER, marker)
             flight.marked = True
-        offset = (flight.stamps[k] - tick) * 1e-9 if tick is not None else 0.0
+        offset = (int(flight.stamps[k]) - tick) * 1e-9 if tick is not None else 0.0
         return swarm.swarm_row(odometry, sample, offset)
 
     def _publish_end(self, flight, stamp_ns: int, clock_now: bool, stop) -> None:
@@ -172,7 +173,8 @@ class SimulatorStreams:
         for flight, k in samples:
             if k == 0:                          # released now: its inertia first
                 self._publish_release(flight, shift_ns, stop)
-            tick = flight.ticks[k]
+            tick = int(flight.ticks[k])
+            tick = None if tick == NO_TICK else tick
             if tick is not None and tick > self._swarm_tick:
                 self._flush_swarm(tick - 1, shift_ns)
             row = self._publish_sample(flight, k, published, clock, stop, tick)
@@ -182,7 +184,7 @@ class SimulatorStreams:
         if not self.schedule_aligned:
             self._flush_swarm(stamp, shift_ns)  # batch: one meteoroid, its own ticks
         for flight in ends:
-            if not flight.stamps:               # no trajectory streams: released and ended
+            if len(flight.stamps) == 0:         # no trajectory streams: released and ended
                 self._publish_release(flight, shift_ns, stop)
             self._publish_end(flight, published, clock and conv.TOPIC_ODOMETRY not in self.pubs,
                               stop)
@@ -194,8 +196,10 @@ class SimulatorStreams:
                 f"meteoroid {state.meteoroid_id}: {state.outcome}, "
                 f"f = {state.spin_frequency:.4g} Hz, v = {state.ejection_velocity:.4g} m/s "
                 f"[{done + 1}/{count or 'no end'}]")
-        if now is not None and stamp + self.clock.late_after_ns() < now:
-            self.late_samples += len(samples)
+        if now is not None and samples:
+            self.lateness_max_ns = max(self.lateness_max_ns, now - stamp)
+            if stamp + self.clock.late_after_ns() < now:
+                self.late_samples += len(samples)
         self._last_stamp = stamp
         self.sim_time = published * 1e-9
 
@@ -247,6 +251,7 @@ class SimulatorStreams:
                 "in_flight": in_flight, "released": schedule.released if schedule else 0,
                 "finished": schedule.finished if schedule else 0,
                 "late_samples": self.late_samples,
+                "lateness_max_s": f"{self.lateness_max_ns * 1e-9:.4g}",
                 "backpressure_waits": self.backpressure_waits,
                 "emitting": self.emitting}
 

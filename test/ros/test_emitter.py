@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from meteorot_ros.ros.emitter import Schedule
+from meteorot_ros.ros.emitter import NO_TICK, Schedule
 
 NS = 1_000_000_000
 
@@ -46,7 +46,7 @@ def test_batch_releases_one_after_another_on_the_float_axis():
     offset = 1.0
     for i, (times, duration) in enumerate(flight_times(1, 5)):
         f = s.release(i, i, None, times, duration)
-        assert f.stamps == [int(round((offset + t) * 1e9)) for t in times]
+        assert f.stamps.tolist() == [int(round((offset + t) * 1e9)) for t in times]
         assert f.release_ns == int(round(offset * 1e9))
         offset += duration
         drain(s)
@@ -93,7 +93,7 @@ def test_samples_come_in_stamp_order_each_flight_ending_after_its_last_sample():
     for f in flights:
         for stamp, tick in zip(f.stamps[:-1], f.ticks[:-1]):
             assert 0 <= stamp - tick < 0.3 * NS + 1 and (tick - f.release_ns) % (60 * NS) == 0
-        assert f.ticks[-1] is None
+        assert f.ticks[-1] == NO_TICK
 
 
 def test_the_horizon_holds_back_what_the_clock_has_not_reached():
