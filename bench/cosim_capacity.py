@@ -264,9 +264,11 @@ def trial(host, env, out: Path, *, in_flight, factor, swarm_hz, window, workers,
             recorder.wait(timeout=600)
             summary = json.loads((out / "summary.json").read_text())
             expected, counts = summary.get("expected", {}), summary.get("counts", {})
+            # loss over the topics the recorder subscribes to (the others, /clock
+            # and the wrench here, it was not asked to record)
             result.update(published=expected, recorded=counts,
                           lost={t: n - counts.get(t, 0) for t, n in expected.items()
-                                if counts.get(t, 0) != n},
+                                if t in counts and counts[t] != n},
                           final_states_received=host.snapshot()["finals"],
                           released=count,
                           meteoroids_in_summary=summary.get("meteoroids"))
