@@ -141,12 +141,6 @@ def refuse_invalid_transitions(node) -> None:
     service.callback = change_state
 
 
-def autostarted(node):
-    """`autostart(node)`, then the node (for a `node_main` make_node)."""
-    autostart(node)
-    return node
-
-
 def start_worker(target, *args, name: str | None = None, quiet: bool = False
                  ) -> threading.Thread:
     """Run target(*args) in a started daemon thread; returns the thread.
