@@ -22,7 +22,7 @@ import struct
 from dataclasses import dataclass
 
 __all__ = ["TF_MESSAGE", "TF_QOS", "TF_STATIC_QOS", "Transform", "decode_tf_message",
-           "encode_tf_message"]
+           "encode_tf_message", "odometry_tf_message"]
 
 TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 _ENCAPSULATION = b"\x00\x01\x00\x00"          # CDR_LE, options 0
@@ -108,3 +108,39 @@ def decode_tf_message(data: bytes) -> list[Transform]:
         out.append(Transform(sec * 1_000_000_000 + nanosec, parent, child, translation,
                              rotation))
     return out
+
+
+def odometry_tf_message(odometry) -> bytes:
+    """The CDR bytes of the TFMessage holding one nav_msgs/Odometry's pose,
+    straight from the Odometry's CDR bytes (either byte order), without
+    decoding the message: header.stamp, header.frame_id as the parent,
+    child_frame_id, pose.pose as the transform. The same bytes as
+    `encode_tf_message` of that transform, at a few microseconds a message
+    where a decode and an encode cost about 80 (the recorder writes one per
+    recorded Odometry)."""
+    data = memoryview(odometry).cast("B")
+    if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
+        raise ValueError("not a plain CDR message (encapsulation header "
+                         f"{bytes(data[:4]).hex() or 'missing'})")
+    order = "<" if data[1] == 1 else ">"
+    try:
+        sec, nanosec, n = struct.unpack_from(order + "iII", data, 4)
+        pos = 16 + n                                  # past header.frame_id
+        frame_id = data[16:pos]
+        pos += -(pos - 4) % 4
+        (n,) = struct.unpack_from(order + "I", data, pos)
+        child = data[pos + 4:pos + 4 + n]
+        pos += 4 + n
+        pos += -(pos - 4) % 8
+        pose = struct.unpack_from(order + "7d", data, pos)     # position, orientation
+    except struct.error:
+        raise ValueError(f"an Odometry's CDR cannot be {len(data)} bytes long") from None
+    out = bytearray(_ENCAPSULATION)
+    out += struct.pack("<IiII", 1, sec, nanosec, len(frame_id))
+    out += frame_id
+    out += b"\x00" * (-(len(out) - 4) % 4)
+    out += struct.pack("<I", len(child))
+    out += child
+    out += b"\x00" * (-(len(out) - 4) % 8)
+    out += struct.pack("<7d", *pose)
+    return bytes(out)

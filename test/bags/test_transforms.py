@@ -14,7 +14,8 @@ import pytest
 
 from meteorot_ros.bags import message_definitions as md
 from meteorot_ros.bags.transforms import (TF_MESSAGE, TF_STATIC_QOS, Transform,
-                                          decode_tf_message, encode_tf_message)
+                                          decode_tf_message, encode_tf_message,
+                                          odometry_tf_message)
 
 ROSIDL_JAZZY_TFMESSAGE_HASH = (
     "RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087")
@@ -73,6 +74,59 @@ def test_cdr_equals_rosbags_serializer_byte_for_byte(count):
     assert decode_tf_message(ours) == TRANSFORMS[:count]
     back = store.deserialize_cdr(ours, TF_MESSAGE)
     assert [x.child_frame_id for x in back.transforms] == [t.child for t in TRANSFORMS[:count]]
+
+
+def _rosbags_odometry(typestore, t: Transform):
+    types = typestore.types
+    msg = types["nav_msgs/msg/Odometry"]
+    fields = {name: None for name in msg.__dataclass_fields__}
+    pose = types["geometry_msgs/msg/Pose"](
+        position=types["geometry_msgs/msg/Point"](*map(float, t.translation)),
+        orientation=types["geometry_msgs/msg/Quaternion"](*map(float, t.rotation)))
+    covariance = __import__("numpy").arange(36, dtype=float)
+    twist = types["geometry_msgs/msg/Twist"](
+        linear=types["geometry_msgs/msg/Vector3"](1.0, 2.0, 3.0),
+        angular=types["geometry_msgs/msg/Vector3"](4.0, 5.0, 6.0))
+    fields.update(
+        header=types["std_msgs/msg/Header"](
+            stamp=types["builtin_interfaces/msg/Time"](sec=t.stamp_ns // 10**9,
+                                                       nanosec=t.stamp_ns % 10**9),
+            frame_id=t.parent),
+        child_frame_id=t.child,
+        pose=types["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=covariance),
+        twist=types["geometry_msgs/msg/TwistWithCovariance"](twist=twist,
+                                                            covariance=covariance))
+    return msg(**fields)
+
+
+# frame names of every length mod 8, so that each padding before the pose occurs
+ODOMETRY_POSES = [Transform(1_234_567_891 + k, "c" * (1 + k % 5), "meteoroid_" + "7" * k,
+                            (3950.25 + k, -1.5e-3, 7.0), (0.1, -0.2, 0.3, 0.9273618495495703))
+                  for k in range(9)]
+
+
+@pytest.mark.parametrize("little_endian", [True, False])
+def test_tf_from_odometry_bytes_equals_the_encoded_transform(little_endian):
+    """The recorder's /tf from an Odometry's CDR (rosbags' serializer, either
+    byte order) is the TFMessage of that Odometry's header and pose."""
+    from rosbags.typesys import Stores, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for t in ODOMETRY_POSES:
+        odometry = bytes(store.serialize_cdr(_rosbags_odometry(store, t),
+                                             "nav_msgs/msg/Odometry",
+                                             little_endian=little_endian))
+        assert odometry[1] == int(little_endian)
+        assert odometry_tf_message(odometry) == encode_tf_message([t]), t
+        assert decode_tf_message(odometry_tf_message(odometry)) == [t]
+
+
+def test_tf_from_odometry_bytes_refuses_what_is_no_odometry():
+    with pytest.raises(ValueError, match="cannot be 4 bytes"):
+        odometry_tf_message(b"\x00\x01\x00\x00")      # no header in it
+    with pytest.raises(ValueError, match="cannot be 30 bytes"):
+        odometry_tf_message(b"\x00\x01\x00\x00" + bytes(26))
+    with pytest.raises(ValueError, match="encapsulation header 0003"):
+        odometry_tf_message(b"\x00\x03\x00\x00" + bytes(100))      # PL_CDR_LE
 
 
 def test_one_transform_stamped_equals_rclpys_bytes():
