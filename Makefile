@@ -2,6 +2,7 @@
 #
 #   make run    creates the venv on first use, then runs the main job
 #   make test   creates the venv on first use, then runs the test suite
+#   make viewer-screenshots   a bag in Lichtblick (headless Chromium) -> docs/viewer/*.png
 #
 # The venv is an ament prefix (the ros-jazzy-* wheels, extra "ros"): AMENT_PREFIX_PATH points
 # at it so that ament_index finds the installed package and its share/.
@@ -14,7 +15,7 @@ STAMP  := $(VENV)/.installed
 export AMENT_PREFIX_PATH := $(abspath $(VENV))
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
-.PHONY: venv run test test-all bench shapes tables golden-bag clean
+.PHONY: venv run test test-all bench shapes tables golden-bag viewer-screenshots clean
 
 $(STAMP): setup.py package.xml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -36,7 +37,7 @@ test-all: $(STAMP)
 bench: $(STAMP)
 	$(PY) -m meteorot_ros.cli bench --out bench.json
 
-# the direction tables shipped in tables/ (README: "Direction tables on disk");
+# the direction tables shipped in tables/ (docs/reference/direction_tables.md);
 # rerun after changing the table-building code (test_shipped_tables.py says so)
 tables: $(STAMP)
 	$(PY) -m meteorot_ros.cli tables build --workers 2
@@ -46,6 +47,14 @@ tables: $(STAMP)
 # change of the physics or the streams, and say so in the commit
 golden-bag: $(STAMP)
 	$(PY) test/ros/make_golden_bag.py test/data/golden_bag
+
+# screenshots of a fresh bag in a real viewer (Lichtblick, the open-source
+# Foxglove, in headless Chromium) with the shipped layout, into docs/viewer/;
+# tools/viewer_screenshots.py says what it needs (a built Lichtblick web app,
+# LICHTBLICK_WEB; Debian's chromium)
+viewer-screenshots: $(STAMP)
+	$(PY) -m pip install --quiet "playwright>=1.40"
+	$(PY) tools/viewer_screenshots.py --out docs/viewer
 
 clean:
 	rm -rf build install log out .pytest_cache

@@ -23,6 +23,14 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <!-- `ros2 launch meteorot_ros meteorot.launch.py`: the ros2 launch verb -->
+  <exec_depend>ros2launch</exec_depend>
+  <!-- Not rviz2: the launch file starts it only on request (rviz:=true, default
+       false), and package.xml cannot declare an optional dependency (a
+       `condition` is evaluated on environment variables, not on the user's
+       wish); making it exec_depend would pull Qt and OGRE onto every headless
+       co-simulation host. rviz:=true without rviz2 installed stops the launch
+       with one line naming ros-jazzy-rviz2. -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -2,8 +2,9 @@
 
 Dependencies are declared here once; each one is there for a reason:
   numpy, scipy      arrays; scipy for elliptic functions (torque-free tumbling),
-                    root brackets (J1995 Mach number), the Dormand-Prince 8(5,3)
-                    tableau, KS tests and bootstrap helpers
+                    root brackets (J1995 Mach number), KS tests and bootstrap
+                    helpers (the DOP853 tableau is written out in
+                    physics/dop853_tableau.py)
   numba             compiles the hot path (gas lookup, facet tables, integrator)
   trimesh, embreex  mesh I/O, validation, mass properties; embreex makes
                     self-shadowing ray casts ~250x faster than the rtree fallback
@@ -55,6 +56,8 @@ setup(
         *tree("shapes"),
         *tree("tables"),            # shipped direction tables (`meteorot tables build`)
         *tree("launch"),
+        *tree("rviz"),
+        *tree("foxglove"),
     ],
     python_requires=">=3.10",
     install_requires=[

@@ -160,8 +160,10 @@ class Host:
 
 
 def trial(host, env, out: Path, *, in_flight, factor, swarm_hz, window, workers,
-          ramp_timeout, settle=10.0, record=False, soak_minutes=0.0) -> dict:
-    """One trial at `in_flight` meteoroids and real-time factor `factor`."""
+          ramp_timeout, settle=10.0, record=False, soak_minutes=0.0,
+          recorder_in_loop=False) -> dict:
+    """One trial at `in_flight` meteoroids and real-time factor `factor`
+    (recorder_in_loop: the statistics node records every stream meanwhile)."""
     host.reset()
     sample_interval = factor / swarm_hz
     # releases fast enough to reach the target within half a flight (a 1 cm
@@ -183,18 +185,20 @@ def trial(host, env, out: Path, *, in_flight, factor, swarm_hz, window, workers,
               "sample_interval": sample_interval, "release_rate": release_rate,
               "max_in_flight": 2 * in_flight if record else in_flight, "count": count,
               **extra,
-              "workers": workers, "marker_every": 0, "max_publish_rate": 1.0e6,
-              "wait_for_subscribers": 1 + int(record), "exit_when_done": True,
+              "workers": workers, "markers": False, "max_publish_rate": 1.0e6,
+              "wait_for_subscribers": 1 + int(record or recorder_in_loop),
+              "exit_when_done": True,
               "trajectory_depth": 100_000, "seed": 11, "diagnostics_period": 1.0,
               "ack_timeout": 600.0}
     logs = []
     procs = []
     recorder = None
-    if record:
-        log = open(out / "statistics.log", "w")
+    if record or recorder_in_loop:
+        log = open(out / f"statistics-{in_flight}-{factor:g}.log", "w")
         logs.append(log)
         recorder = start_node("statistics_node", {
-            "bag_path": str(out / "bag"), "summary_file": str(out / "summary.json"),
+            "bag_path": str(out / f"bag-{in_flight}-{factor:g}"),
+            "summary_file": str(out / "summary.json"),
             "n_bootstrap": 0, "summary_period": 60.0, "drain_timeout": 300.0,
             "use_sim_time": True,
             "topics": "[meteorot/final_state,meteorot/inertia,meteorot/odometry,"
@@ -205,7 +209,8 @@ def trial(host, env, out: Path, *, in_flight, factor, swarm_hz, window, workers,
     simulator = start_node("simulator_node", params, env, log)
     procs.append(simulator)
     result = {"in_flight": in_flight, "factor": factor, "swarm_hz": swarm_hz,
-              "sample_interval": sample_interval, "workers": workers}
+              "sample_interval": sample_interval, "workers": workers,
+              "recorder_in_loop": bool(record or recorder_in_loop)}
     try:
         started = time.monotonic()
         while time.monotonic() - started < ramp_timeout:
@@ -219,6 +224,7 @@ def trial(host, env, out: Path, *, in_flight, factor, swarm_hz, window, workers,
             time.sleep(0.2)
         else:
             result.update(ok=False, why=f"never {in_flight} in flight in {ramp_timeout} s",
+                      recorder_in_loop=recorder_in_loop,
                           diagnostics=host.snapshot()["diag"])
             return result
         result["ramp_s"] = round(time.monotonic() - started, 1)
@@ -301,6 +307,9 @@ def main(argv=None):
     parser.add_argument("--ramp-timeout", type=float, default=900.0)
     parser.add_argument("--settle", type=float, default=10.0,
                         help="seconds between reaching the target and the window")
+    parser.add_argument("--recorder", action="store_true",
+                        help="capacity, factor: the statistics node records final states, "
+                             "inertia, odometry and the swarm during each trial")
     parser.add_argument("--out", help="folder for logs and the soak's bag")
     parser.add_argument("--json", help="also write the trials here")
     args = parser.parse_args(argv)
@@ -316,9 +325,10 @@ def main(argv=None):
     trials = []
     common = dict(swarm_hz=args.swarm_hz, window=args.window, workers=args.workers,
                   ramp_timeout=args.ramp_timeout, settle=args.settle)
+    looped = dict(common, recorder_in_loop=args.recorder)
     if args.mode == "capacity":
         for n in counts:
-            trials.append(trial(host, env, out, in_flight=n, factor=1.0, **common))
+            trials.append(trial(host, env, out, in_flight=n, factor=1.0, **looped))
             print(json.dumps(trials[-1]), flush=True)
             if not trials[-1]["ok"]:
                 break
@@ -328,7 +338,7 @@ def main(argv=None):
                    f"(tried {', '.join(str(t['in_flight']) for t in trials)})")
     elif args.mode == "factor":
         for factor in [float(f) for f in args.factors.split(",")]:
-            trials.append(trial(host, env, out, in_flight=counts[0], factor=factor, **common))
+            trials.append(trial(host, env, out, in_flight=counts[0], factor=factor, **looped))
             print(json.dumps(trials[-1]), flush=True)
             if not trials[-1]["ok"]:
                 break

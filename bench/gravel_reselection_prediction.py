@@ -3,12 +3,12 @@
     python bench/gravel_reselection_prediction.py [shapes/candidate_runs.jsonl] [candidates per slot]
 
 Fits each kept shape's pooled log(median f / f_cfg) of the reference study
-(docs/table1_paper.json: the mean of its diffuse and specular values) against
+(docs/studies/table1_paper.json: the mean of its diffuse and specular values) against
 its log pooled standard spin, then chooses gravel's candidates to match the
 kept clay and fragments' four runs (library.select_matching_runs; candidates
 outside gravel's declared ranges excluded) and predicts the three sets' mean
 log ratio, each relative to their average. A prediction, not a study: the
-study decides (docs/shape_selection_experiment.md).
+study decides (docs/studies/shape_selection_experiment.md).
 """
 import json
 import math

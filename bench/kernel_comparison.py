@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """One kernel's reference-study table against another's, on the same draws.
 
-    git show a092a22:docs/table1_cm_dm/summary.json > kernel3.json
+    git show a092a22:docs/studies/table1_cm_dm/summary.json > kernel3.json
     .venv/bin/python bench/kernel_comparison.py kernel3.json studies/kernel4/table1_cm_dm [--prefix 380]
 
 The first argument is the older kernel's `summary.json`; the second the newer

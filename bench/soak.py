@@ -135,7 +135,7 @@ def main(argv=None) -> int:
     node = SimulatorNode(parameter_overrides=depth + [
         Parameter("count", value=args.flights),
         Parameter("sample_interval", value=args.sample_interval),
-        Parameter("marker_every", value=0), Parameter("workers", value=1),
+        Parameter("markers", value=False), Parameter("workers", value=1),
         Parameter("max_publish_rate", value=args.rate), Parameter("ack_timeout", value=300.0)])
     managed = hasattr(node, "trigger_configure")
     if managed:

@@ -14,7 +14,13 @@
     density: 1600.0               # [kg m^-3]
     shadowing: true
     release_measure: time         # time | true_anomaly (uniform in time / in true anomaly)
-    comet: encke
+    comet: encke                  # encke | encke_small_nucleus | tempel_tuttle (config/*.yaml)
+    comet_radius: 0.0             # Rc [m] (0: the preset's), likewise:
+    comet_mass: 0.0               # Mc [kg]
+    perihelion_au: 0.0            # q [AU]
+    semi_major_axis_au: 0.0       # a [AU]
+    comet_state_source: orbit     # orbit | topic (a host's heliocentric meteorot/comet_state)
+    publish_comet_frame: true     # false: the host publishes <parent_frame> -> comet
     shape_sets: [clay, fragments, gravel]
     shapes_directory: ""          # "": the package's shapes/
     shape: ""                     # one mesh for every meteoroid instead of the sets
@@ -24,9 +30,10 @@
     first_index: 0
     configuration: 0              # campaign configuration index c (ids c * 10^7 + i)
     seed: 1
-    # streams (docs/ros-interface.md)
+    # streams (docs/reference/ros-interface.md)
     sample_interval: 60.0         # sim seconds between trajectory samples (0: none)
-    marker_every: 10              # a Marker every N samples (0: none)
+    markers: true                 # meshes once per flight in their own frames, the nucleus
+    mesh_display_scale: 1.0       # meshes drawn at this multiple of their true size
     marker_triangles: 200         # facets of the decimated marker mesh
     max_publish_rate: 2000.0      # trajectory messages per wall second (may change at run time)
     trajectory_depth: 1000        # KEEP_LAST depth of the trajectory streams
@@ -42,7 +49,7 @@
     max_time: 0.0                 # flight time limit [s] (0: integrator default)
     max_steps: 0                  # step limit (0: integrator default)
     exit_when_done: true
-    # co-simulation (docs/ros-interface.md, "Co-simulation")
+    # co-simulation (docs/reference/ros-interface.md, "Co-simulation")
     autostart: true               # configure + activate at start (false: wait for a manager)
     clock_mode: batch             # batch | paced | follow (follow needs use_sim_time: true)
     clock_rate: 50.0              # paced: /clock messages per wall second

@@ -13,4 +13,7 @@
     parent_frame: world           # the comet frame's parent on the bag's /tf_static
     topics: [meteorot/final_state, meteorot/inertia, meteorot/odometry,
             meteorot/wrench, meteorot/marker, /clock]
+    # (add meteorot/comet_state where a host publishes it: the bag's comet frame)
+    host_topics: []               # a host's own topics to record too, e.g. [/spacecraft/odometry]
+    host_topic_types: []          # their types, in order, e.g. [nav_msgs/msg/Odometry]
     autostart: true               # configure + activate at start (false: wait for a manager)

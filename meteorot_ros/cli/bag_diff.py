@@ -12,7 +12,11 @@ compared (unreadable or truncated bag, different topics).
 from __future__ import annotations
 
 import json
+import math
 import sys
+
+from . import CommandError
+from .options import check_option
 
 
 def register(subparsers):
@@ -51,23 +55,33 @@ def parse_tolerances(atol: float, rtol: float, specs):
     for spec in specs:
         name, sep, values = spec.partition("=")
         if not sep or not name:
-            raise ValueError(f"--tolerance {spec!r}: expected NAME=ATOL[,RTOL]")
+            raise CommandError(f"--tolerance {spec!r}: expected NAME=ATOL[,RTOL]")
         parts = values.split(",")
         try:
             numbers = [float(x) for x in parts]
         except ValueError:
-            raise ValueError(f"--tolerance {spec!r}: not a number") from None
+            raise CommandError(f"--tolerance {spec!r}: not a number") from None
         if len(numbers) not in (1, 2):
-            raise ValueError(f"--tolerance {spec!r}: expected NAME=ATOL[,RTOL]")
-        overrides.append((name, Tolerance(numbers[0], numbers[1] if len(numbers) == 2 else 0.0)))
-    return Tolerances(Tolerance(atol, rtol), tuple(overrides))
+            raise CommandError(f"--tolerance {spec!r}: expected NAME=ATOL[,RTOL]")
+        overrides.append((name, numbers))
+    try:
+        return Tolerances(Tolerance(atol, rtol), tuple(
+            (name, Tolerance(n[0], n[1] if len(n) == 2 else 0.0)) for name, n in overrides))
+    except ValueError as exc:           # a negative tolerance, an unknown field name
+        raise CommandError(f"--atol / --rtol / --tolerance: {exc}") from None
 
 
 def bag_diff_command(args) -> int:
     from meteorot_ros.testing import bag_diff
     tolerances = parse_tolerances(args.atol, args.rtol, args.tolerance)
-    if args.n_bootstrap is not None and args.n_bootstrap < 1:
-        raise ValueError(f"--n-bootstrap must be >= 1, got {args.n_bootstrap}")
+    if args.n_bootstrap is not None:
+        check_option("--n-bootstrap", args.n_bootstrap, "n_bootstrap", "statistics")
+        if args.n_bootstrap < 1:
+            raise CommandError(f"--n-bootstrap must be >= 1, got {args.n_bootstrap}")
+    if not (math.isfinite(args.z_max) and args.z_max > 0.0):
+        raise CommandError(f"--z-max must be a positive number, got {args.z_max!r}")
+    if not 0.0 < args.alpha < 1.0:
+        raise CommandError(f"--alpha must be in (0, 1), got {args.alpha!r}")
     report = bag_diff(args.reference, args.candidate, tolerance=tolerances,
                       population=args.population, payloads=args.payloads, z_max=args.z_max,
                       alpha=args.alpha, n_bootstrap=args.n_bootstrap)

@@ -6,6 +6,8 @@ import json
 import sys
 from pathlib import Path
 
+from . import CommandError
+
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
@@ -21,7 +23,7 @@ def register(subparsers) -> None:
     parser.add_argument("--kernels", action="store_true",
                         help="instead: the default integrator against the opt-in splitting "
                              "method on campaign draws of the library shapes (cost per "
-                             "ejection per size as ratios to the yardstick, paired accuracy "
+                             "ejection per size as ratios to the baseline, paired accuracy "
                              "against DOP853 at rtol 1e-7); --count draws per interaction at "
                              "1 cm, 2x at 10 cm, --count / 5 at 1 mm. More options: "
                              "bench/bench_kernels.py")
@@ -32,7 +34,7 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from ..benchmark import format_benchmark, run_benchmark
     if args.count < 1:
-        raise ValueError(f"--count must be >= 1, got {args.count!r}")
+        raise CommandError(f"--count must be >= 1, got {args.count!r}")
     if args.kernels:
         from . import kernel_bench
         result = kernel_bench.run({0.001: max(1, args.count // 5), 0.01: args.count,
@@ -42,7 +44,7 @@ def run(args) -> int:
         print(f"\nwritten: {args.out}")
         return 0
     if not 0 <= args.library_shapes <= 12:
-        raise ValueError(f"--library-shapes must be in 0..12, got {args.library_shapes!r}")
+        raise CommandError(f"--library-shapes must be in 0..12, got {args.library_shapes!r}")
 
     def progress(size, r_au, seed, cost):
         print(f"  D={size:g} m r={r_au:g} AU attitude {seed}: {cost:.3f} core-s",

@@ -22,6 +22,9 @@ import signal
 import sys
 from pathlib import Path
 
+from . import CommandError
+from .options import check_option
+
 
 class Stopped(KeyboardInterrupt):
     """The campaign was stopped by signal `signum`."""
@@ -74,7 +77,19 @@ def _resolve_config(name: str) -> Path:
     for candidate in (config_directory() / name, config_directory() / f"{name}.yaml"):
         if candidate.is_file():
             return candidate
-    raise ValueError(f"campaign file {name}: no such file")
+    raise CommandError(f"campaign file {name}: no such file")
+
+
+def check_node_ranges(config, source) -> None:
+    """The campaign's sizes, density and comet within the ranges of the
+    simulator's parameters of the same name (CommandError naming the key)."""
+    for k, size in enumerate(config.sizes):
+        check_option(f"{source}: sizes[{k}]", size, "size")
+    check_option(f"{source}: meteoroid.density", config.density, "density")
+    for key, parameter in (("radius", "comet_radius"), ("mass", "comet_mass"),
+                           ("perihelion_au", "perihelion_au"),
+                           ("semi_major_axis_au", "semi_major_axis_au")):
+        check_option(f"{source}: comet.{key}", getattr(config.comet, key), parameter)
 
 
 def run(args) -> int:
@@ -82,8 +97,11 @@ def run(args) -> int:
     from meteorot_ros.population.config_file import load_config
 
     if args.batch_size is not None and args.batch_size < 1:
-        raise ValueError(f"--batch-size must be >= 1, got {args.batch_size!r}")
-    config = load_config(_resolve_config(args.config))
+        raise CommandError(f"--batch-size must be >= 1, got {args.batch_size!r}")
+    check_option("--workers", args.workers, "workers")
+    path = _resolve_config(args.config)
+    config = load_config(path)
+    check_node_ranges(config, path)
     out = Path(args.out) if args.out else Path("out") / config.name
     try:
         with _stop_on_sigterm():

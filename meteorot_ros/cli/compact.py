@@ -27,7 +27,7 @@ def run(args) -> int:
     from meteorot_ros.population.results_store import ResultsStore
 
     store = ResultsStore(Path(args.folder))
-    store.read_manifest()                      # ValueError: not a campaign folder
+    store.read_manifest()                      # CampaignError: not a campaign folder
     with store.lock():
         store.clean_temporaries()
         rows = sum(b.size for b in store.batches())

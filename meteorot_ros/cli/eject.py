@@ -7,11 +7,12 @@ import math
 
 import numpy as np
 
-from meteorot_ros.physics.drag import check_interaction
 from meteorot_ros.physics.ejection import Release, eject, random_attitude
 from meteorot_ros.physics.final_state import FinalState
-from .physics_options import add_physics_options, body_from, comet_from, gas_model_from, \
-    settings_from
+from . import CommandError
+from .options import check_options
+from .physics_options import NODE_OPTIONS, add_physics_options, body_from, comet_from, \
+    gas_model_from, settings_from
 
 UNITS = {
     "size": "m", "density": "kg m^-3", "mass": "kg", "inertia_1": "kg m^2",
@@ -35,17 +36,10 @@ def register(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
-def _check_finite(name: str, value: float) -> None:
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-
-
 def run(args) -> int:
-    for name in ("size", "density", "r_au", "rtol", "comet_radius", "comet_mass"):
-        _check_finite("--" + name.replace("_", "-"), getattr(args, name))
-    if args.seed < 0:
-        raise ValueError(f"--seed must be >= 0, got {args.seed!r}")
-    check_interaction(args.interaction)
+    check_options(args, (*NODE_OPTIONS, ("--seed", "seed", "seed")))
+    if not math.isfinite(args.r_au):
+        raise CommandError(f"--r-au must be finite, got {args.r_au!r}")
     gas = gas_model_from(args)
     gas.check_release_distance(args.r_au)
     comet = comet_from(args)

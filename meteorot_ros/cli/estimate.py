@@ -9,6 +9,9 @@ from meteorot_ros.physics import analytic
 from meteorot_ros.physics.comet import ENCKE, Comet
 from meteorot_ros.physics.gas import gas_model
 
+from . import CommandError
+from .options import check_options
+
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
@@ -29,17 +32,20 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    for name in ("size", "xi", "density", "outer_radius", "r_au"):
+    check_options(args, (("--size", "size", "size"), ("--density", "density", "density"),
+                         ("--gas-model", "gas_model", "gas_model"),
+                         ("--interaction", "interaction", "interaction")))
+    for name in ("xi", "outer_radius", "r_au"):
         value = getattr(args, name)
         if not math.isfinite(value) or value <= 0:
-            raise ValueError(f"--{name.replace('_', '-')} must be positive and finite, "
-                             f"got {value!r}")
+            raise CommandError(f"--{name.replace('_', '-')} must be positive and finite, "
+                               f"got {value!r}")
     comet: Comet = ENCKE
     z = args.outer_radius * comet.radius
     mass = analytic.sphere_mass(args.size, args.density)
     if args.v_ej is not None:
         if not math.isfinite(args.v_ej) or args.v_ej <= 0:
-            raise ValueError(f"--v-ej must be positive and finite, got {args.v_ej!r}")
+            raise CommandError(f"--v-ej must be positive and finite, got {args.v_ej!r}")
         speed = args.v_ej
         factor = analytic.gravity_factor_from_speed(speed, comet, z)
         force_constant = math.nan
@@ -49,11 +55,11 @@ def run(args) -> int:
                                                      args.interaction)
         speed = analytic.ejection_speed(force_constant, mass, comet, z)
         if math.isnan(speed):
-            raise ValueError(f"a sphere of D = {args.size!r} m cannot lift off at r = "
-                             f"{args.r_au!r} AU with {args.gas_model}: gravity wins")
+            raise CommandError(f"a sphere of D = {args.size!r} m cannot lift off at r = "
+                               f"{args.r_au!r} AU with {args.gas_model}: gravity wins")
         factor = analytic.gravity_factor(force_constant, mass, comet)
     else:
-        raise ValueError("give --v-ej, or --gas-model (and --r-au) to compute it")
+        raise CommandError("give --v-ej, or --gas-model (and --r-au) to compute it")
     frequency = analytic.spin_frequency(args.xi, speed, args.size, factor)
     result = {"size": args.size, "xi": args.xi, "mass": mass, "ejection_velocity": speed,
               "gas_force_constant": force_constant, "gravity_factor": factor,

@@ -17,6 +17,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from . import CommandError
+
 
 def register(subparsers):
     parser = subparsers.add_parser("paper", help="compare the reference study with the paper",
@@ -36,7 +38,7 @@ def run(args) -> int:
     from meteorot_ros.population.paper_comparison import compare, markdown
     for folder in [*args.dirs, *([args.unshadowed] if args.unshadowed else [])]:
         if not (Path(folder) / "campaign.json").is_file():
-            raise ValueError(f"{folder}: not a campaign folder (no campaign.json)")
+            raise CommandError(f"{folder}: not a campaign folder (no campaign.json)")
     result = compare(args.dirs, unshadowed=args.unshadowed, shapes_dir=args.shapes)
     text = markdown(result)
     if args.out is None:

@@ -2,7 +2,9 @@
 
 Turning the parsed options into core objects happens here once: the comet,
 the gas model, the body (a mesh file, or the project's generated rock when
-no shape is given) and the integrator settings.
+no shape is given) and the integrator settings. NODE_OPTIONS names, for
+`options.check_options`, the options that set what a simulator parameter
+sets, so that their ranges are the node's.
 """
 
 from __future__ import annotations
@@ -17,7 +19,20 @@ from meteorot_ros.physics.ejection import METHODS, IntegratorSettings
 from meteorot_ros.physics.gas import GAS_MODEL_NAMES, GasModel, gas_model
 from meteorot_ros.shape_library.reference_bodies import perturbed_icosphere_mesh
 
+from . import CommandError
+
 DEFAULT_SHAPE_NAME = "perturbed_icosphere"
+# (option, attribute, simulator parameter): the options whose range is the node's
+NODE_OPTIONS = (
+    ("--size", "size", "size"),
+    ("--density", "density", "density"),
+    ("--gas-model", "gas_model", "gas_model"),
+    ("--interaction", "interaction", "interaction"),
+    ("--rtol", "rtol", "rtol"),
+    ("--method", "method", "method"),
+    ("--comet-radius", "comet_radius", "comet_radius"),
+    ("--comet-mass", "comet_mass", "comet_mass"),
+)
 
 
 def add_physics_options(parser: argparse.ArgumentParser, *, size_default=0.01) -> None:
@@ -47,7 +62,7 @@ def add_physics_options(parser: argparse.ArgumentParser, *, size_default=0.01) -
                              "default %(default)s)")
     parser.add_argument("--method", default=IntegratorSettings.method, choices=METHODS,
                         help="integrator: splitting (DOP853 to 1.3 Rc, then the splitting "
-                             "kernel, 5 steps per rotation), or dop853 all the way "
+                             "integrator, 5 steps per rotation), or dop853 all the way "
                              "(default %(default)s)")
     parser.add_argument("--comet-radius", type=float, default=ENCKE.radius,
                         help="nucleus radius Rc [m] (default: 2P/Encke, %(default)s)")
@@ -91,4 +106,4 @@ def library_shape(name: str, directory) -> Path:
             if path.stem == stem and wanted_set in ("", set_name):
                 return path
     known = ", ".join(p.stem for paths in sets.values() for p in paths[:2])
-    raise ValueError(f"no shape {name!r} in the library (for example: {known}, ...)")
+    raise CommandError(f"no shape {name!r} in the library (for example: {known}, ...)")

@@ -40,8 +40,10 @@ def prepare_tables(sim: dict, *, quiet: bool = False) -> dict:
                 shadowing=config.shadowing, resolution=config.settings().table_resolution,
                 cache_dir=config.table_cache, search=table_search_folders(),
                 workers=max(1, int(sim["workers"])), on_table=on_table)
-        except (ValueError, OSError) as exc:      # a mesh that is no closed body, say
-            from meteorot_ros.cli import CommandError
+        except ValueError as exc:      # a mesh that is no closed body, say
+            from meteorot_ros.cli import CommandError, user_error_types
+            if not isinstance(exc, user_error_types()):
+                raise                  # a fault of the code, not of the parameters
             raise CommandError(f"parameters simulator.shape_sets / shapes_directory / "
                                f"shape: {exc}") from None
         bar.set_postfix_str(", ".join(f"{k} {v}" for k, v in counts.items() if v))

@@ -2,10 +2,13 @@
 
 Every recorded message goes out again as its recorded bytes, with the
 recorded QoS, spaced by the recorded times divided by --rate, and the bag's
-/clock (simulation time) with them. Discovery stays on this host
-(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, loopback/SHM-only Fast DDS
-profile) on the ROS_DOMAIN_ID of the environment, or --domain-id, or a
-fresh one that is printed so that other nodes can join it.
+/clock (simulation time) with them. The ROS variables the user set
+(RMW_IMPLEMENTATION, ROS_DOMAIN_ID or --domain-id, ROS_AUTOMATIC_DISCOVERY_RANGE,
+ROS_STATIC_PEERS, the profile files) are kept, so that a replay can feed a
+viewer on another host or a graph on another RMW; what is unset keeps DDS on
+this host (a fresh ROS_DOMAIN_ID, printed so that other nodes can join it,
+LOCALHOST discovery, the loopback/SHM-only Fast DDS profile), and a line says
+which is which (`meteorot_ros.ros.dds.run_environment`).
 """
 
 from __future__ import annotations
@@ -13,6 +16,8 @@ from __future__ import annotations
 import os
 import sys
 import time
+
+from meteorot_ros.cli import CommandError
 
 
 def register(subparsers):
@@ -39,36 +44,36 @@ def replay_command(args) -> int:
     from pathlib import Path
     from meteorot_ros.ros import dds
     if not args.rate > 0.0:
-        raise ValueError(f"--rate must be positive, got {args.rate}")
+        raise CommandError(f"--rate must be positive, got {args.rate}")
     if not Path(args.bag).exists():
-        raise ValueError(f"bag {args.bag}: no such file or folder")
+        raise CommandError(f"bag {args.bag}: no such file or folder")
     from meteorot_ros.cli.bag import require_bag
     # an incomplete bag is refused (one line, exit 2) before any DDS starts
     allow = not require_bag(args.bag, args.allow_incomplete, "replay").complete
-    claim = None
-    domain = args.domain_id
-    if domain is None and "ROS_DOMAIN_ID" in os.environ:
-        domain = int(os.environ["ROS_DOMAIN_ID"])
-    if domain is None:
-        claim = dds.claim_domain_id()
-        domain = claim.domain_id
-    dds.apply_to_current_process(domain)
-    from meteorot_ros.ros import runtime
-    from meteorot_ros.ros.replay import BagPlayer
+    if args.domain_id is not None and not 1 <= args.domain_id <= 232:
+        raise CommandError(f"--domain-id must be in 1..232, got {args.domain_id}")
+    # the user's ROS variables are kept; a domain is claimed only where none is chosen
+    claim = (dds.claim_domain_id() if dds.needs_fresh_domain(os.environ, args.domain_id)
+             else dds.DomainClaim(None, None))
     try:
+        run_env = dds.run_environment(os.environ, domain_id=args.domain_id,
+                                      fresh_domain=claim.domain_id)
+        dds.apply_run_environment(run_env.env)      # before rclpy loads its middleware
+        print(f"meteorot replay: {run_env.describe()}", flush=True)
+        from meteorot_ros.ros import runtime
+        from meteorot_ros.ros.replay import BagPlayer
         with runtime.session(["meteorot_replay"]) as stop:
             player = None
             try:
                 player = BagPlayer(args.bag, rate=args.rate, topics=args.topics,
                                    clock=not args.no_clock, allow_incomplete=allow,
                                    parameter_overrides=_sim_time(args.use_sim_time))
-                return _play(player, args, domain, stop)
+                return _play(player, args, run_env, stop)
             finally:
                 if player is not None:
                     player.destroy_node()
     finally:
-        if claim is not None:
-            claim.release()
+        claim.release()
 
 
 def _sim_time(on: bool) -> list:
@@ -76,11 +81,11 @@ def _sim_time(on: bool) -> list:
     return [Parameter("use_sim_time", Parameter.Type.BOOL, bool(on))]
 
 
-def _play(player, args, domain, stop) -> int:
+def _play(player, args, run_env, stop) -> int:
     info = player.info
     print(f"meteorot replay: {args.bag}: {info.message_count} messages over "
           f"{info.duration_ns * 1e-9:.1f} s, at rate {args.rate:g} "
-          f"(ROS_DOMAIN_ID {domain}, discovery LOCALHOST)", flush=True)
+          f"(ROS_DOMAIN_ID {run_env.domain_id}, discovery {run_env.discovery})", flush=True)
     if player.skipped:
         print(f"meteorot replay: not replaying {', '.join(player.skipped)}: their message "
               f"package is not installed here (tf2_msgs comes with a ROS installation)",

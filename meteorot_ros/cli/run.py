@@ -9,7 +9,10 @@ simulators in namespaces /shard_<k>, each a disjoint index range of the same
 seeded population) as separate processes -- or, with --composed, both nodes
 in this process -- on a fresh ROS_DOMAIN_ID with discovery and traffic kept on
 this host (`meteorot_ros.ros.dds`), shows progress, and at the end prints
-where the bag, the summary and the plots are. Parameters come from
+where the bag, the summary and the plots are. The ROS variables the user set
+(RMW_IMPLEMENTATION, ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE,
+ROS_STATIC_PEERS, the profile files) are kept, and a line says which
+(`dds.run_environment`). Parameters come from
 config/simulator.yaml and config/statistics.yaml, then each --config file
 (ROS 2 parameter files; later ones win), then the options; the merged file
 is written to DIR/params.yaml and handed to the nodes, so a run can be
@@ -209,6 +212,9 @@ def run_command(args) -> int:
                  exit_when_complete=True)
     params = merged_parameters(args.config, overrides)
     params["simulator"]["exit_when_done"] = True
+    # the bag's log times on the simulation axis, so that a player's timeline is
+    # the simulation's (unless a --config or --set says otherwise)
+    params["statistics"].setdefault("use_sim_time", True)
     # every parameter checked (and coerced as the nodes read it) before the run
     # folder exists or any process starts
     params = checked_parameters(params)
@@ -223,27 +229,33 @@ def run_command(args) -> int:
     params["statistics"]["shards"] = args.shards
     if args.domain_id is not None and not 1 <= args.domain_id <= 232:
         raise CommandError(f"--domain-id must be in 1..232, got {args.domain_id}")
+    from meteorot_ros.ros import dds
+    dds.check_user_settings(dds.user_ros_settings())     # a bad ROS variable: one line
     if args.composed and (args.shards != 1 or namespace != "/"):
         raise CommandError("--composed runs one simulator in the root namespace "
                            "(use --shards / --namespace without --composed)")
     out.mkdir(parents=True, exist_ok=True)
     param_file = write_param_file(params, out / "params.yaml")
 
-    from meteorot_ros.ros import dds
-    claim = dds.claim_domain_id() if args.domain_id is None else dds.DomainClaim(
-        args.domain_id, None)
+    base = _child_base_env()
+    # the user's ROS variables are kept; a domain is claimed only where none is chosen
+    claim = (dds.claim_domain_id() if dds.needs_fresh_domain(base, args.domain_id)
+             else dds.DomainClaim(None, None))
     try:
-        env = dds.isolated_env(claim.domain_id, base=_child_base_env())
+        run_env = dds.run_environment(base, domain_id=args.domain_id,
+                                      fresh_domain=claim.domain_id)
+        env = run_env.env
         count = int(params["simulator"].get("count", 0))
         print(f"meteorot run: {count} meteoroids "
               f"({params['simulator'].get('gas_model')}, "
               f"{params['simulator'].get('interaction')}, "
               f"D = {params['simulator'].get('size')} m, seed "
-              f"{params['simulator'].get('seed')}) on ROS_DOMAIN_ID {claim.domain_id}, "
-              f"discovery LOCALHOST{', private netns' if args.netns else ''}"
+              f"{params['simulator'].get('seed')}) on ROS_DOMAIN_ID {run_env.domain_id}, "
+              f"discovery {run_env.discovery}{', private netns' if args.netns else ''}"
               f"{f', namespace {namespace}' if namespace != '/' else ''}; "
               f"{'composed' if args.composed else f'{args.shards + 1} processes'}",
               flush=True)
+        print(f"meteorot run: {run_env.describe()}", flush=True)
         prepare_tables(params["simulator"], quiet=args.quiet)
         started = time.monotonic()
         if args.composed:
@@ -375,7 +387,7 @@ def _last_lines(path: Path, n: int = 8) -> str:
 def _run_composed(param_file, params, args, env) -> int:
     """Both nodes in this process, one multi-threaded executor."""
     from meteorot_ros.ros import dds
-    dds.apply_to_current_process(int(env["ROS_DOMAIN_ID"]))
+    dds.apply_run_environment(env)          # the run's ROS variables, before rclpy.init
     from rclpy.executors import MultiThreadedExecutor
     from meteorot_ros.ros import runtime
     from meteorot_ros.ros.simulator_node import SimulatorNode

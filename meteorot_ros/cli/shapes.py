@@ -18,6 +18,8 @@ import argparse
 from pathlib import Path
 
 from .. import resources
+from . import CommandError
+from .options import check_option
 
 
 def add_shapes_argument(parser: argparse.ArgumentParser) -> None:
@@ -103,7 +105,9 @@ def _generate(args) -> int:
     seed = shape_generator.DEFAULT_SEED if args.seed is None else args.seed
     directions = shapes.ASYMMETRY_DIRECTIONS if args.directions is None else args.directions
     if directions < 10:
-        raise ValueError(f"--directions must be at least 10, got {directions}")
+        raise CommandError(f"--directions must be at least 10, got {directions}")
+    if seed < 0:
+        raise CommandError(f"--seed must be a non-negative integer, got {seed}")
 
     def progress(record):
         print(f"{record['file']:28s} {record['facets']:6d} facets  "
@@ -113,13 +117,16 @@ def _generate(args) -> int:
 
     irregularity = (shape_generator.LIBRARY_IRREGULARITY if args.irregularity is None
                     else args.irregularity)
+    if not 0.0 < irregularity <= shape_generator.IRREGULARITY_MAX:        # NaN too
+        raise CommandError(f"--irregularity must be in (0, {shape_generator.IRREGULARITY_MAX:g}], "
+                           f"got {irregularity!r}")
     runs = None
     if not args.windmill_only:
         runs = (args.runs if args.runs is not None
                 else resources.shapes_directory() / "candidate_runs.jsonl")
         if not Path(runs).is_file():
-            raise ValueError(f"--runs {runs}: no such file (meteorot shapes measure writes it; "
-                             "or pass --windmill-only)")
+            raise CommandError(f"--runs {runs}: no such file (meteorot shapes measure writes it; "
+                               "or pass --windmill-only)")
     print(f"choosing {library.CANDIDATES} candidates per shape by windmill asymmetry"
           + ("" if runs is None else
              f", then {', '.join(library.RUN_MATCHED)} on the standard runs in {runs}")
@@ -205,10 +212,10 @@ def _number_list(text: str) -> list[int]:
         try:
             first, last = int(low), int(high or low)
         except ValueError:
-            raise ValueError(f"--candidates: {part!r} is not a number or a range like 0-11"
-                             ) from None
+            raise CommandError(f"--candidates: {part!r} is not a number or a range like 0-11"
+                               ) from None
         if first < 0 or last < first:
-            raise ValueError(f"--candidates: {part!r} is not a non-negative ascending range")
+            raise CommandError(f"--candidates: {part!r} is not a non-negative ascending range")
         numbers.extend(range(first, last + 1))
     return numbers
 
@@ -225,8 +232,8 @@ def _measure(args) -> int:
     names = [name.strip() for name in args.sets.split(",") if name.strip()]
     unknown = [name for name in names if name not in shape_generator.SET_NAMES]
     if unknown or not names:
-        raise ValueError(f"--sets: unknown set(s) {unknown or args.sets!r} (expected "
-                         f"{', '.join(shape_generator.SET_NAMES)})")
+        raise CommandError(f"--sets: unknown set(s) {unknown or args.sets!r} (expected "
+                           f"{', '.join(shape_generator.SET_NAMES)})")
     if args.kept:
         data = json.loads((resources.shapes_directory() / shapes.MANIFEST_NAME).read_text())
         keys = [(record["set"], int(record["name"][-2:]) - 1, int(record["candidate"]))
@@ -244,8 +251,7 @@ def _measure(args) -> int:
               f"({record['cpu_seconds']:.0f} cpu-s; {time.perf_counter() - started:.0f} s)",
               flush=True)
 
-    if args.workers < 1:
-        raise ValueError(f"--workers must be at least 1, got {args.workers}")
+    check_option("--workers", args.workers, "workers")
     pool = None
     if args.workers > 1:
         from meteorot_ros.population.executors import bounded_pool

@@ -13,6 +13,9 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from . import CommandError
+from .options import check_options
+
 
 def register(subparsers):
     p = subparsers.add_parser("stats", help="population statistics from a recorded bag",
@@ -39,13 +42,13 @@ def bag_statistics(bag, *, n_bootstrap=None, seed: int = 0, allow_incomplete: bo
     from meteorot_ros.ros.bag_states import final_states_from_bag, recorded_bootstrap
     path = Path(bag)
     if not path.exists():
-        raise ValueError(f"bag {bag}: no such file or folder")
+        raise CommandError(f"bag {bag}: no such file or folder")
     try:
         states, markers = final_states_from_bag(path, allow_incomplete=allow_incomplete)
     except IncompleteBagError:
         raise
     except BagError as exc:
-        raise ValueError(f"bag {bag}: {exc}") from None
+        raise CommandError(f"bag {bag}: {exc}") from None
     if n_bootstrap is None:
         n_bootstrap = recorded_bootstrap(path, allow_incomplete=allow_incomplete)
     return summarize(states, n_bootstrap=n_bootstrap, seed=seed), states, markers
@@ -114,12 +117,27 @@ def render_plots(bag, out_dir, *, n_bootstrap=None, seed: int = 0,
     return plots.render_all(frame, summaries, fits, out_dir)
 
 
+def _require_markers(bag, view, allow_incomplete: bool) -> None:
+    """--view draws the bag's meteorot/marker messages: CommandError if it has none."""
+    from meteorot_ros.bags.reader import bag_info
+    from meteorot_ros.ros import topics
+    info = bag_info(bag, allow_incomplete=allow_incomplete)
+    if not any(topics.interface_name(name) == topics.TOPIC_MARKER and t.message_count
+               for name, t in info.topics.items()):
+        raise CommandError(f"--view {view}: bag {bag} holds no {topics.TOPIC_MARKER} "
+                           f"messages to draw")
+
+
 def stats_command(args) -> int:
     from meteorot_ros.cli.bag import require_bag
+    check_options(args, (("--n-bootstrap", "n_bootstrap", "n_bootstrap", "statistics"),
+                         ("--bootstrap-seed", "bootstrap_seed", "bootstrap_seed", "statistics")))
     if not Path(args.bag).exists():
-        raise ValueError(f"bag {args.bag}: no such file or folder")
+        raise CommandError(f"bag {args.bag}: no such file or folder")
     # refused (one line, exit 2) or warned about once; later reads then go on
     allow = not require_bag(args.bag, args.allow_incomplete, "stats").complete
+    if args.view:
+        _require_markers(args.bag, args.view, allow)
     summaries, states, markers = bag_statistics(args.bag, n_bootstrap=args.n_bootstrap,
                                                 seed=args.bootstrap_seed,
                                                 allow_incomplete=allow)

@@ -6,8 +6,8 @@ Builds, from the current code, the table of every shape of the library
 (shapes/, with shadowing, the default resolution; one table serves every
 size) into DIR (default: the source tree's tables/), removes every other
 table file there (other code, shapes or versions), and writes
-DIR/manifest.json (file, shape, sha256, the code digest and library
-versions). `meteorot run` and campaigns find these files
+DIR/manifest.json (file, shape, sha256, the code digest and the name
+digest in the file names, library versions). `meteorot run` and campaigns find these files
 before their cache (physics/drag.py: the file name is the table's whole key),
 and test/physics/test_shipped_tables.py rebuilds the cheapest ones and
 compares them byte for byte.
@@ -36,11 +36,13 @@ def manifest(folder: Path, entries: list[dict]) -> dict:
     from importlib import metadata
     import numpy
     import trimesh
-    from meteorot_ros.physics.drag import TABLE_VERSION, table_build_digest
+    from meteorot_ros.physics.drag import TABLE_VERSION
+    from meteorot_ros.physics.table_digest import table_build_digest, table_name_digest
     return {
         "generated_by": "meteorot tables build",
         "table_version": TABLE_VERSION,
         "table_build_digest": table_build_digest(),
+        "table_name_digest": table_name_digest(),
         "versions": {"numpy": numpy.__version__, "trimesh": trimesh.__version__,
                      "embreex": metadata.version("embreex")},
         "tables": entries,
@@ -50,11 +52,14 @@ def manifest(folder: Path, entries: list[dict]) -> dict:
 def build_command(args) -> int:
     from tqdm import tqdm
 
+    from meteorot_ros.cli.options import check_option
+
     from meteorot_ros.physics.body import load_body
     from meteorot_ros.physics.drag import DEFAULT_TABLE_RESOLUTION, table_file_name
     from meteorot_ros.population.tables import build_library
     from meteorot_ros.resources import tables_directory
     from meteorot_ros.shape_library.sets import shape_sets
+    check_option("--workers", args.workers, "workers")
     out = Path(args.out) if args.out else tables_directory()
     library = shape_sets(None)
     shapes = [(s, Path(p)) for s in sorted(library) for p in sorted(library[s])]

@@ -19,6 +19,7 @@ import math
 
 from .comet import Comet
 from .drag import check_interaction
+from .errors import PhysicsInputError
 from .gas import GasModel
 
 # force on a sphere per rho u^2 pi R^2 (physics spec section 5)
@@ -28,7 +29,7 @@ SPHERE_DRAG_FACTOR = {"specular": 1.0, "diffuse": 13.0 / 9.0}
 def _positive(name: str, value) -> float:
     if not (isinstance(value, (int, float)) and not isinstance(value, bool)
             and math.isfinite(value) and value > 0.0):
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
+        raise PhysicsInputError(f"{name} must be positive and finite, got {value!r}")
     return float(value)
 
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .errors import PhysicsInputError
+
 GRAVITATIONAL_CONSTANT = 6.674e-11   # G [m^3 kg^-1 s^-2]
 
 
@@ -26,10 +28,10 @@ class Comet:
                              ("perihelion_au", self.perihelion_au),
                              ("semi_major_axis_au", self.semi_major_axis_au)):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"comet {self.name}: {field} must be positive and finite, "
-                                 f"got {value!r}")
+                raise PhysicsInputError(f"comet {self.name}: {field} must be positive and finite, "
+                                        f"got {value!r}")
         if self.perihelion_au >= self.semi_major_axis_au:
-            raise ValueError(
+            raise PhysicsInputError(
                 f"comet {self.name}: perihelion_au {self.perihelion_au!r} must be below "
                 f"semi_major_axis_au {self.semi_major_axis_au!r} (bound elliptic orbit)")
 
@@ -44,3 +46,33 @@ class Comet:
 
 
 ENCKE = Comet()
+
+# The comets of the campaign configs (config/*.yaml), by preset name: the one
+# list that campaign files (`comet: tempel_tuttle`) and the simulator node's
+# `comet` parameter choose from.
+COMET_PRESETS = {
+    "encke": ENCKE,
+    "encke_small_nucleus": Comet(name="2P/Encke (small nucleus)", radius=2400.0, mass=5.8e13,
+                                 perihelion_au=0.33, semi_major_axis_au=2.2178),
+    "tempel_tuttle": Comet(name="55P/Tempel-Tuttle", radius=1800.0, mass=1.2e13,
+                           perihelion_au=0.976, semi_major_axis_au=10.33),
+}
+COMET_FIELDS = ("radius", "mass", "perihelion_au", "semi_major_axis_au")
+
+
+def comet_from_spec(preset: str = "encke", name: str | None = None, **overrides) -> Comet:
+    """The comet of preset `preset` (a key of COMET_PRESETS), with any of
+    COMET_FIELDS overridden; PhysicsInputError naming a bad preset, field or value
+    (a perihelion beyond the semi-major axis, a negative radius, ...)."""
+    key = str(preset).strip().lower()
+    if key not in COMET_PRESETS:
+        raise PhysicsInputError(f"unknown comet preset {preset!r} (the presets: "
+                                f"{', '.join(COMET_PRESETS)})")
+    unknown = sorted(set(overrides) - set(COMET_FIELDS))
+    if unknown:
+        raise PhysicsInputError(f"comet {unknown[0]!r}: not a comet field (the fields: "
+                                f"{', '.join(COMET_FIELDS)})")
+    base = COMET_PRESETS[key]
+    values = {field: getattr(base, field) for field in COMET_FIELDS}
+    values.update(overrides)
+    return Comet(name=base.name if name is None else str(name), **values)

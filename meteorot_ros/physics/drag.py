@@ -18,12 +18,12 @@ bicubically by a compiled kernel (`table_lookup`) inlined into the integrator.
 
 A table is a function of everything that builds it: the mesh (its content
 hash), shadowing, resolution, and the code that computes it
-(`table_build_digest`: the source of the building functions, their constants
-and body.py). It does not depend on the size D of the body it is asked for:
-it is always built from the same body at D = 1 m (`Body.at_unit_size`, scaled
+(`table_digest.table_build_digest`: the syntax of the building functions,
+their constants and body.py, without comments, docstrings or error
+messages). It does not depend on the size D of the body it is asked for: it
+is always built from the same body at D = 1 m (`Body.at_unit_size`, scaled
 from the unit-size vertices that every size is scaled from), so one table
-serves every size, bit for bit. (Tables of TABLE_VERSION 4 were built at each
-size: two sizes differed by up to 5e-7.) All of these are in its file name
+serves every size, bit for bit. All of these are in its file name
 (`table_file_name`), so a table found on disk -- shipped with the package
 (tables/, `meteorot tables build`) or cached by an earlier run -- is always the
 one a fresh build would give, bit for bit.
@@ -31,9 +31,6 @@ one a fresh build would give, bit for bit.
 
 from __future__ import annotations
 
-import functools
-import hashlib
-import inspect
 import math
 import os
 import tempfile
@@ -45,11 +42,13 @@ import numpy as np
 from numba import njit
 
 from . import fixed_order
-from .body import Body, body_from_mesh, orient_axes, principal_frame
+from .body import Body
+from .errors import PhysicsInputError
+from .table_digest import table_build_digest, table_name_digest  # noqa: F401 (re-export)
 
 INTERACTIONS = ("specular", "diffuse")
-# 4: file name also holds D and the digest of the table-building code
-# (3: Pade-mapped cube map, 2: equi-angular)
+# the layout and meaning of a table file's values (the Pade-mapped cube map,
+# built at D = 1 m); in its file name and in a campaign's fingerprint
 TABLE_VERSION = 5
 DEFAULT_TABLE_RESOLUTION = 24     # cells per cube-face edge
 RAY_BATCH = 400_000               # rays per embree call while tabulating
@@ -62,8 +61,8 @@ _intersectors: "weakref.WeakKeyDictionary[Body, object]" = weakref.WeakKeyDictio
 
 def check_interaction(interaction: str) -> str:
     if interaction not in INTERACTIONS:
-        raise ValueError(f"unknown interaction {interaction!r} "
-                         f"(choose from {', '.join(INTERACTIONS)})")
+        raise PhysicsInputError(f"unknown interaction {interaction!r} "
+                                f"(choose from {', '.join(INTERACTIONS)})")
     return interaction
 
 
@@ -71,7 +70,8 @@ def _unit(direction) -> np.ndarray:
     d = np.asarray(direction, dtype=float).reshape(3)
     norm = fixed_order.norm(d)
     if not (math.isfinite(norm) and norm > 0.0):
-        raise ValueError(f"flow direction must be a finite non-zero 3-vector, got {direction!r}")
+        raise PhysicsInputError(f"flow direction must be a finite non-zero 3-vector, got "
+                                f"{direction!r}")
     return d / norm
 
 
@@ -297,35 +297,13 @@ def tabulate(body: Body, directions: np.ndarray, shadowing: bool) -> np.ndarray:
 
 # -- table files --------------------------------------------------------------
 
-def _table_build_functions():
-    # with the unit body's principal frame, which every table entry is expressed in
-    return (grid_coordinate, grid_tangent, cube_map_directions, _unit_facets, _lit_masks,
-            _shadowed_rays, _intersector, tabulate, DirectionTable.build, principal_frame,
-            orient_axes, body_from_mesh, fixed_order.matmul, fixed_order.weighted_sums,
-            fixed_order.symmetric_eigen3, fixed_order.det3, fixed_order.row_norms)
-
-
-@functools.lru_cache(maxsize=None)
-def table_build_digest() -> str:
-    """sha256 of what computes a table's values: the source of the building
-    functions, their constants, and body.py (the facet geometry). Any edit there
-    gives new file names, so tables of other code are never found."""
-    digest = hashlib.sha256(f"table v{TABLE_VERSION}\0".encode())
-    for function in _table_build_functions():
-        digest.update(inspect.getsource(function).encode() + b"\0")
-    constants = (RAY_BATCH, SHADOW_RAY_OFFSET, PADE_SCALE, _FACE_AXES.tolist(),
-                 _FACE_SIGNS.tolist())
-    digest.update(repr(constants).encode() + b"\0")
-    digest.update(Path(inspect.getfile(Body)).read_bytes())   # at_unit_size, facet geometry
-    return digest.hexdigest()
-
-
 def table_file_name(content_hash: str, shadowing: bool,
                     resolution: int = DEFAULT_TABLE_RESOLUTION) -> str:
-    """The file name of a table: mesh hash, resolution, shadowing, version, code digest."""
+    """The file name of a table: mesh hash, resolution, shadowing, version, and
+    the digest of the code that computes it (`table_digest.table_name_digest`)."""
     return (f"{content_hash[:40]}_n{int(resolution)}_"
             f"{'shadow' if shadowing else 'noshadow'}_v{TABLE_VERSION}_"
-            f"{table_build_digest()[:16]}.npy")
+            f"{table_name_digest()}.npy")
 
 
 def _load_table(path: Path, resolution: int):

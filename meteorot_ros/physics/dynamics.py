@@ -53,13 +53,14 @@ RK_E5 = np.array(_dop853.E5)
 STATE_SIZE = 17
 DYNAMIC_SIZE = 13       # r, v, q, w: the components the error norm controls
 
-# Bumped whenever a change to the right-hand side, the direction-table grid or
-# the stepper alters trajectories (campaign results record it, and a campaign
-# never mixes results of two kernels). 1: first release (equi-angular table,
-# 13 evaluations per step); 2: Pade-mapped table, inlined rhs, FSAL reuse;
-# 3: E and comet-frame L integrated alongside, w and q projected onto them;
-# 4: the default flight is the splitting (DOP853 up to 1.3 Rc, then exact
-# torque-free flow between kicks, 5 steps per rotation; issue 12).
+# The version of the trajectories: bumped whenever a change to the right-hand
+# side, the direction-table grid or the stepper alters them (a campaign's
+# fingerprint holds it, and a campaign never mixes results of two versions).
+# What each value stands for, as campaign.json files hold them: 1 an
+# equi-angular table, 13 evaluations per step; 2 the Pade-mapped table, the
+# rhs inlined, FSAL; 3 E and the comet-frame L carried, w and q projected
+# onto them; 4 the default flight DOP853 to 1.3 Rc, then the splitting
+# integrator (5 steps per rotation).
 KERNEL_VERSION = 4
 
 # segment status codes returned by `integrate_segment`
@@ -474,8 +475,9 @@ def integrate_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, o
 @njit(cache=True)
 def rhs_benchmark_loop(y, count, table, column, size, mass, inertia, mu, nucleus_radius,
                        production_flux, u_max, speed, log_density):
-    """`count` evaluations of the current rhs (the benchmark's kernel figure; its
-    baseline is the frozen yardstick in `meteorot_ros.benchmark`)."""
+    """`count` evaluations of the current rhs (the benchmark's figure of the
+    current right-hand side; its baseline is the frozen right-hand side in
+    `meteorot_ros.benchmark`)."""
     dy = np.empty(STATE_SIZE)
     total = 0.0
     for i in range(count):

@@ -2,9 +2,11 @@
 
 `eject` sets up the state (centre of mass on the surface at +x, at rest, the
 given attitude, no spin), checks lift-off, integrates the coupled
-translation and rotation with the compiled DOP853 integrator in segments of
-`sample_interval` seconds of simulation time (calling `on_sample` between
-segments), and analyses the final spin state.
+translation and rotation with the integrator that `IntegratorSettings.method`
+names -- by default DOP853 (`dynamics`) up to `splitting_radius` and the
+splitting integrator (`splitting`) beyond, or DOP853 all the way -- in
+segments of `sample_interval` seconds of simulation time (calling
+`on_sample` between segments), and analyses the final spin state.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from . import dynamics, fixed_order, splitting
 from .body import Body
 from .comet import Comet
 from .drag import DEFAULT_TABLE_RESOLUTION, DirectionTable, INTERACTION_COLUMNS, check_interaction
+from .errors import PhysicsInputError
 from .final_state import FinalState, Outcome, RotationMode
 from .gas import GasModel
 from .spin import PRINCIPAL_TOLERANCE, rotate, spin_state
@@ -46,12 +49,12 @@ class IntegratorSettings:
     initial_step: float = 1e-3          # [s]
     table_resolution: int = DEFAULT_TABLE_RESOLUTION
     principal_tolerance: float = PRINCIPAL_TOLERANCE
-    # the default (kernel 4, issue 12): "splitting" flies DOP853 (rtol,
-    # initial_step) up to splitting_radius (in Rc), then the splitting
-    # integrator of `splitting` with steps_per_rotation steps per rotation; with
+    # "splitting" (the default) flies DOP853 (rtol, initial_step) up to
+    # splitting_radius (in Rc), then the splitting integrator of `splitting`
+    # with steps_per_rotation steps per rotation; with
     # surface_steps_per_rotation > 0 the splitting flies from the surface
     # instead, with that many steps per rotation inside splitting_radius (no
-    # DOP853 at all); "dop853" flies DOP853 all the way (kernel 3's default)
+    # DOP853 at all); "dop853" flies DOP853 all the way
     method: str = "splitting"
     splitting_radius: float = 1.3
     steps_per_rotation: float = 5.0
@@ -59,8 +62,8 @@ class IntegratorSettings:
 
     def __post_init__(self):
         if self.method not in METHODS:
-            raise ValueError(f"integrator setting method must be one of {', '.join(METHODS)}, "
-                             f"got {self.method!r}")
+            raise PhysicsInputError(f"integrator setting method must be one of "
+                                    f"{', '.join(METHODS)}, got {self.method!r}")
         checks = (("rtol", self.rtol, 1e-15, 1e-2), ("outer_radius", self.outer_radius, 1.0, 1e3),
                   ("max_steps", self.max_steps, 1, 1e12), ("max_time", self.max_time, 0.0, 1e12),
                   ("initial_step", self.initial_step, 0.0, 1e6),
@@ -78,20 +81,20 @@ class IntegratorSettings:
                 if isinstance(value, str):
                     # YAML 1.1 reads 1e-6 (no decimal point) as a string
                     hint = " (a string: in YAML write a number with a decimal point, e.g. 1.0e-6)"
-                raise ValueError(f"integrator setting {name} must be in ({low}, {high}], "
-                                 f"got {value!r}{hint}")
+                raise PhysicsInputError(f"integrator setting {name} must be in ({low}, {high}], "
+                                        f"got {value!r}{hint}")
 
     @classmethod
     def from_overrides(cls, overrides=None) -> "IntegratorSettings":
         """The one validator of integrator settings: these overrides on the defaults.
 
-        ValueError naming an unknown setting or a bad value.
+        PhysicsInputError (a ValueError) naming an unknown setting or a bad value.
         """
         overrides = dict(overrides or {})
         allowed = [f.name for f in dataclasses.fields(cls)]
         unknown = sorted(set(overrides) - set(allowed))
         if unknown:
-            raise ValueError(f"unknown integrator setting {unknown[0]!r} "
+            raise PhysicsInputError(f"unknown integrator setting {unknown[0]!r} "
                              f"(allowed: {', '.join(allowed)})")
         return cls(**overrides)
 
@@ -153,7 +156,8 @@ def _sample(t: float, y: np.ndarray, params: dynamics.FlightParameters) -> Traje
 def _check_attitude(attitude) -> np.ndarray:
     q = np.asarray(attitude, dtype=float).reshape(-1)
     if q.shape != (4,) or not np.all(np.isfinite(q)) or abs(fixed_order.norm(q) - 1.0) > 1e-6:
-        raise ValueError(f"attitude must be a unit quaternion (x, y, z, w), got {attitude!r}")
+        raise PhysicsInputError(f"attitude must be a unit quaternion (x, y, z, w), got "
+                                f"{attitude!r}")
     return q / fixed_order.norm(q)
 
 
@@ -170,7 +174,7 @@ def eject(body: Body, comet: Comet, gas_model: GasModel, interaction: str, relea
     gas_model.check_release_distance(release.r_au)
     attitude = _check_attitude(attitude)
     if sample_interval is not None and not (math.isfinite(sample_interval) and sample_interval > 0):
-        raise ValueError(f"sample_interval must be positive, got {sample_interval!r}")
+        raise PhysicsInputError(f"sample_interval must be positive, got {sample_interval!r}")
     if table is None:
         table = DirectionTable.for_body(body, shadowing, cache_dir, settings.table_resolution)
     started = time.perf_counter()
@@ -195,7 +199,7 @@ def eject(body: Body, comet: Comet, gas_model: GasModel, interaction: str, relea
         outcome = Outcome.NO_LIFTOFF
     else:
         t, steps, outcome = _fly(y, params, settings, outer, atol, rtol, sample_interval,
-                                 on_sample)
+                                        on_sample)
     wall_time = time.perf_counter() - started
     return final_state(body, comet, gas_model, interaction, release, shadowing, settings, y, t,
                        steps, outcome, meteoroid_id, seed, wall_time)

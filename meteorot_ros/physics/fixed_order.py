@@ -3,9 +3,10 @@
 numpy hands `@`, `np.dot`, `np.linalg.norm` of a vector, `eigh` and `det` to
 the BLAS/LAPACK library it was built with (OpenBLAS in the wheels), which
 picks its kernels for the CPU at run time: the same product comes out
-different in the last bits on an AVX2 and an AVX-512 machine (measured:
-the release attitudes, a body's principal frame and its direction table all
-changed with OPENBLAS_CORETYPE). A meteoroid's rotation is chaotic near the
+different in the last bits on an AVX2 and an AVX-512 machine (through
+numpy, the release attitudes, a body's principal frame and its direction
+table all change with OPENBLAS_CORETYPE; test_cpu_independence shows that
+these functions do not). A meteoroid's rotation is chaotic near the
 nucleus, so a last-bit change of its attitude or inertia ends as a
 different final spin, and a seeded population would depend on the CPU it
 ran on. Everything on the path from a mesh and a seed to a final state

@@ -27,6 +27,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from .comet import Comet
+from .errors import PhysicsInputError
 
 SOLAR_CONSTANT = 1361.0           # S at 1 AU [W m^-2]
 LATENT_HEAT_WATER = 2.83e6        # H [J kg^-1]
@@ -41,7 +42,8 @@ PROFILE_MAX_X = 40.0              # outermost tabulated z / Rc
 def _check_positive(model: str, name: str, value) -> float:
     if not (isinstance(value, (int, float)) and not isinstance(value, bool)
             and math.isfinite(value) and value > 0.0):
-        raise ValueError(f"gas model {model}: {name} must be positive and finite, got {value!r}")
+        raise PhysicsInputError(f"gas model {model}: {name} must be positive and finite, got "
+                                f"{value!r}")
     return float(value)
 
 
@@ -59,8 +61,8 @@ class GasModel:
     def __post_init__(self):
         _check_positive(self.name, "active_fraction", self.active_fraction)
         if self.active_fraction > 1.0:
-            raise ValueError(f"gas model {self.name}: active_fraction must be <= 1, "
-                             f"got {self.active_fraction!r}")
+            raise PhysicsInputError(f"gas model {self.name}: active_fraction must be <= 1, "
+                                    f"got {self.active_fraction!r}")
         _check_positive(self.name, "sublimation_limit_au", self.sublimation_limit_au)
         _check_positive(self.name, "solar_constant", self.solar_constant)
         _check_positive(self.name, "latent_heat", self.latent_heat)
@@ -70,7 +72,8 @@ class GasModel:
         """Phi(r) [kg m^-2 s^-1]; zero where r >= r_s. Accepts arrays."""
         r = np.asarray(r_au, dtype=float)
         if np.any(~np.isfinite(r)) or np.any(r <= 0.0):
-            raise ValueError(f"heliocentric distance must be positive and finite, got {r_au!r}")
+            raise PhysicsInputError(f"heliocentric distance must be positive and finite, got "
+                                    f"{r_au!r}")
         phi = (self.solar_constant / (4.0 * self.active_fraction * self.latent_heat)
                * (1.0 / r ** 2 - 1.0 / self.sublimation_limit_au ** 2))
         phi = np.where(r < self.sublimation_limit_au, phi, 0.0)
@@ -79,9 +82,10 @@ class GasModel:
     def check_release_distance(self, r_au: float) -> float:
         """Refuse a heliocentric distance where this model produces no gas."""
         if not (isinstance(r_au, (int, float)) and math.isfinite(r_au) and r_au > 0.0):
-            raise ValueError(f"heliocentric distance r must be positive and finite, got {r_au!r}")
+            raise PhysicsInputError(f"heliocentric distance r must be positive and finite, got "
+                                    f"{r_au!r}")
         if r_au >= self.sublimation_limit_au:
-            raise ValueError(
+            raise PhysicsInputError(
                 f"heliocentric distance r = {r_au!r} AU is beyond the sublimation limit "
                 f"r_s = {self.sublimation_limit_au!r} AU of gas model {self.name}: no gas")
         return float(r_au)
@@ -146,7 +150,8 @@ class AdiabaticGas(GasModel):
         _check_positive(self.name, "surface_temperature", self.surface_temperature)
         _check_positive(self.name, "molecular_mass", self.molecular_mass)
         if not (isinstance(self.gamma, (int, float)) and 1.0 < self.gamma < 5.0 / 3.0 + 1e-12):
-            raise ValueError(f"gas model {self.name}: gamma must be in (1, 5/3], got {self.gamma!r}")
+            raise PhysicsInputError(f"gas model {self.name}: gamma must be in (1, 5/3], got "
+                                    f"{self.gamma!r}")
 
     @property
     def sound_speed(self) -> float:
@@ -168,7 +173,7 @@ class AdiabaticGas(GasModel):
         """Supersonic root M >= 1 of (z/Rc)^2 = area_ratio(M), bracketed."""
         x = np.atleast_1d(np.asarray(x, dtype=float))
         if np.any(x < 1.0):
-            raise ValueError(f"gas model {self.name}: z/Rc must be >= 1, got {x.min()!r}")
+            raise PhysicsInputError(f"gas model {self.name}: z/Rc must be >= 1, got {x.min()!r}")
         mach = np.ones_like(x)
         for i, xi in enumerate(x):
             target = xi * xi
@@ -178,7 +183,7 @@ class AdiabaticGas(GasModel):
             while self.area_ratio(upper) < target:
                 upper *= 2.0
             mach[i] = brentq(lambda m: self.area_ratio(m) - target, 1.0, upper,
-                             xtol=1e-14, rtol=1e-14, maxiter=200)
+                                    xtol=1e-14, rtol=1e-14, maxiter=200)
         return mach
 
     def speed(self, x):
@@ -201,13 +206,13 @@ class TabulatedGas(GasModel):
         x = np.asarray(self.x_table, dtype=float)
         v = np.asarray(self.speed_table, dtype=float)
         if x.ndim != 1 or x.size < 2 or x.shape != v.shape:
-            raise ValueError(f"gas model {self.name}: x_table and speed_table must be "
-                             f"1-D of equal length >= 2")
+            raise PhysicsInputError(f"gas model {self.name}: x_table and speed_table must be "
+                                    f"1-D of equal length >= 2")
         if x[0] > 1.0 or np.any(np.diff(x) <= 0.0):
-            raise ValueError(f"gas model {self.name}: x_table must increase from <= 1")
+            raise PhysicsInputError(f"gas model {self.name}: x_table must increase from <= 1")
         if np.any(~np.isfinite(v)) or np.any(v <= 0.0):
-            raise ValueError(f"gas model {self.name}: speed_table must be positive, got "
-                             f"{v[~(np.isfinite(v) & (v > 0))][:3].tolist()!r}")
+            raise PhysicsInputError(f"gas model {self.name}: speed_table must be positive, got "
+                                    f"{v[~(np.isfinite(v) & (v > 0))][:3].tolist()!r}")
 
     def speed(self, x):
         return np.interp(x, np.asarray(self.x_table), np.asarray(self.speed_table))
@@ -219,15 +224,16 @@ GAS_MODEL_NAMES = ("M2002-050", "M2002-002", "J1995-100")
 def check_gas_model(name: str, overrides: dict | None = None) -> str:
     """The one validator of a gas model choice: a known name, valid overridden constants.
 
-    ValueError naming the bad value; returns the name.
+    PhysicsInputError (a ValueError) naming the bad value; returns the name.
     """
     if name not in GAS_MODEL_NAMES:
-        raise ValueError(f"unknown gas model {name!r} (choose from {', '.join(GAS_MODEL_NAMES)})")
+        raise PhysicsInputError(f"unknown gas model {name!r} (choose from "
+                                f"{', '.join(GAS_MODEL_NAMES)})")
     if overrides:
         try:
             gas_model(name, **overrides)
         except TypeError as exc:
-            raise ValueError(f"gas model {name}: {exc}") from None
+            raise PhysicsInputError(f"gas model {name}: {exc}") from None
     return name
 
 

@@ -5,9 +5,8 @@ A kernel is compiled together with every jitted function it calls (inlined
 or not, numba links the callee's code into the caller's), so a kernel of
 `dynamics.py` keeps the old `drag.table_lookup` after `drag.py` is edited,
 and would silently integrate with it. The cache is worth keeping: compiling
-the kernels costs about 7.6 s per process on this project's 2-core machine
-(8.9 s against 1.3 s for `meteorot eject`, cold against warm cache), paid by
-every campaign worker, node and command.
+the kernels takes seconds of CPU in every process that flies (each campaign
+worker, node and command), loading them from the cache a fraction of that.
 
 So each cache folder that numba may use for the kernel files carries a stamp:
 the digest of all kernel sources together (and of numba's version). When it

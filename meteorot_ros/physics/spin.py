@@ -18,6 +18,7 @@ import numpy as np
 from scipy.special import ellipj, ellipk
 
 from . import fixed_order
+from .errors import PhysicsInputError
 from .final_state import RotationMode, angle_between_deg
 
 PRINCIPAL_TOLERANCE = 1e-6     # |Id - I1| / I1 (or I3) below which rotation is principal
@@ -73,8 +74,8 @@ def release_rotation(direction) -> np.ndarray:
     q = np.array([0.0, -dz, dy, 1.0 + dx])
     norm = fixed_order.norm(q)
     if not norm > 1e-12:
-        raise ValueError(f"release direction {direction!r}: no rotation from +x "
-                         f"(zero or -x)")
+        raise PhysicsInputError(f"release direction {direction!r}: no rotation from +x "
+                                f"(zero or -x)")
     return q / norm
 
 

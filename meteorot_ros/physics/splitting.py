@@ -1,4 +1,4 @@
-"""Opt-in splitting integrator for the weak-torque far field (issue 12, first step).
+"""The splitting integrator: the default flight beyond `splitting_radius`.
 
 The same 17-float state as `dynamics` (r, v, q, w, E, L). One step of length
 h is a Strang composition
@@ -13,12 +13,12 @@ h is a Strang composition
   splitting into exact flows (`free_rotor`): the Casimir part |L|^2 / (2 I2)
   (the body turns about L, taken exactly) and the two small-rate axis terms
   (1/I_a - 1/I2) L_a^2 / 2, a = 1, 3, composed symmetrically. Every piece
-  keeps |L| and the comet-frame L exactly. On the test rotor (unprojected,
-  64 steps per rotation, 11 rotations) this errs 24x
+  keeps |L| and the comet-frame L exactly. On a test rotor it errs much
   less than the splitting of Dullweber, Leimkuhler & McLachlan (J. Chem.
   Phys. 107, 5840, 1997) into the three axis terms, at fewer rotations per
-  step. Then w is moved back onto the carried E at fixed |L|, q turning
-  with it (`project_energy`), so that between kicks E, |L| and L are those
+  step (the figure: docs/guides/architecture.md). Then w is moved back onto
+  the carried E at fixed |L|, q turning with it (`project_energy`), so
+  that between kicks E, |L| and L are those
   of the torque-free motion to rounding error; what the splitting still
   gets wrong is the phase along the polhode and about L, O(h^2).
 
@@ -34,8 +34,8 @@ the time in which the gas force would move the body that far from rest.
 The method is second order in h (tests measure it on the exact
 Euler-Poinsot solution and on constant torque). One table evaluation, three
 small axis turns and one turn about L per step, against 12 evaluations and
-the stage sums of a DOP853 step: 0.5-0.6 us against 3.0-3.6 us per step on
-the library shapes (README, Performance).
+the stage sums of a DOP853 step, so a step costs a fraction of a DOP853 step
+(the measured figures: docs/studies/performance.md).
 """
 
 from __future__ import annotations

@@ -7,7 +7,8 @@ results folder (`results_store`), where batches run (`executors`) and the
 run loop (`campaign`); the population statistics of physics spec section 9
 (`statistics`) and the xi0/beta law across sizes (`asymmetry_law`), the
 labelled summaries and summary.json of a population (`summaries`), the
-figures (`plots`) and a campaign's tables and fits (`report`).
+figures (`plots`) and a campaign's tables and fits (`report`); the error
+classes of refused campaign files, folders and requests (`errors`).
 
 May import: `meteorot_ros.physics`, `meteorot_ros.shape_library`,
 `meteorot_ros.resources`, numpy, scipy, pandas/pyarrow, dask, matplotlib.

@@ -1,10 +1,11 @@
 """Run (or resume) a Monte Carlo campaign into a folder.
 
 `run_campaign(config, out_dir)` checks the folder against the campaign's
-fingerprint (`population.config`), records the configuration in
-campaign.json, plans the missing meteoroids in batches, runs them on an
-executor (`population.executors`: serial, local processes or Dask) and
-stores every finished batch as it comes (`population.results_store`). A
+fingerprint (`population.config`), records the configuration and the code
+that runs it (`config.code_identity`) in campaign.json, plans the missing
+meteoroids in batches, runs them on an executor (`population.executors`:
+serial, local processes or Dask) and stores every finished batch as it
+comes (`population.results_store`). A
 killed run resumes where it stopped: the next call reads which part files
 exist and schedules exactly the missing meteoroids, so it loses and
 duplicates nothing. Resuming into a folder that holds a different campaign
@@ -26,7 +27,9 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .config import ID_STRIDE, CampaignConfig, fingerprint_differences, fingerprint_digest
+from .config import (ID_STRIDE, CampaignConfig, code_identity, fingerprint_differences,
+                     fingerprint_digest)
+from .errors import CampaignError
 from .executors import execute_dask, execute_processes, execute_serial
 from .results_store import RESULTS_SCHEMA, Batch, ResultsStore
 
@@ -100,7 +103,7 @@ def check_resumable(store: ResultsStore, manifest: dict, fingerprint: dict) -> N
     if old == fingerprint:
         return
     if old.get("kernel") != fingerprint["kernel"]:
-        raise ValueError(
+        raise CampaignError(
             f"{store.root} holds results of campaign {manifest.get('name')!r} made "
             f"by physics kernel {old.get('kernel', {'dynamics': 1})} (this is "
             f"{fingerprint['kernel']}): their trajectories differ, so they cannot "
@@ -111,7 +114,7 @@ def check_resumable(store: ResultsStore, manifest: dict, fingerprint: dict) -> N
     if set(old.get("integrator", {})) < set(fingerprint["integrator"]):
         hint = (" (this folder's campaign.json records only the integrator settings its "
                 "file overrode, so the defaults its results were made with are unknown)")
-    raise ValueError(
+    raise CampaignError(
         f"{store.root} holds campaign {manifest.get('name')!r} with a different "
         f"configuration ({', '.join(keys)} differ): {'; '.join(details)} "
         f"(folder -> this campaign){hint}; use another --out folder")
@@ -121,7 +124,7 @@ def check_results_schema(store: ResultsStore, manifest: dict) -> None:
     """Refuse to add rows of another results schema to a folder's part files."""
     schema = int(manifest.get("results_schema", 1))
     if schema != RESULTS_SCHEMA and store.batches():
-        raise ValueError(
+        raise CampaignError(
             f"{store.root} holds results of schema {schema} (written before the "
             f"release_direction_x/y/z columns existed); this version writes schema "
             f"{RESULTS_SCHEMA}, and one folder never mixes the two: its flights are the "
@@ -140,6 +143,11 @@ def _open_manifest(store: ResultsStore, config: CampaignConfig, fingerprint: dic
     else:
         manifest = {"name": config.name, "fingerprint": fingerprint, "per_config": per_config}
     manifest["fingerprint_sha256"] = fingerprint_digest(fingerprint)
+    # which code wrote to the folder: one entry per change of it
+    runs = manifest.setdefault("code", [])
+    identity = {**code_identity(), "kernel": fingerprint["kernel"]}
+    if not runs or runs[-1] != identity:
+        runs.append(identity)
     manifest["results_schema"] = RESULTS_SCHEMA
     manifest["config"] = {**config.as_dict(), "per_config": manifest["per_config"]}
     manifest["configurations"] = [
@@ -163,10 +171,10 @@ def _execute(config, batches, workers, scheduler, on_done) -> None:
 def _check_arguments(config: CampaignConfig, per_config, workers) -> tuple[int, int]:
     per_config = config.per_config if per_config is None else int(per_config)
     if not 0 < per_config < ID_STRIDE:
-        raise ValueError(f"--per-config must be in 1..{ID_STRIDE - 1}, got {per_config!r}")
+        raise CampaignError(f"--per-config must be in 1..{ID_STRIDE - 1}, got {per_config!r}")
     workers = int(workers)
     if workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {workers!r}")
+        raise CampaignError(f"--workers must be >= 1, got {workers!r}")
     return per_config, workers
 
 
@@ -185,7 +193,7 @@ def run_campaign(config: CampaignConfig, out_dir, *, per_config: int | None = No
     started = time.perf_counter()
     shapes = config.shape_paths()
     if not shapes:
-        raise ValueError(f"campaign {config.name}: the shape library is empty")
+        raise CampaignError(f"campaign {config.name}: the shape library is empty")
     fingerprint = config.fingerprint(shapes)
     with store.lock():
         _open_manifest(store, config, fingerprint, per_config)

@@ -23,6 +23,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from .errors import CampaignError
 from .orbit import DEFAULT_RELEASE_MEASURE
 
 ID_STRIDE = 10_000_000          # meteoroid_id = configuration * ID_STRIDE + index
@@ -100,9 +101,9 @@ class CampaignConfig:
         chosen = list(self.shape_sets) or sorted(available)
         unknown = [s for s in chosen if s not in available]
         if unknown:
-            raise ValueError(f"campaign {self.name}: shapes.sets {unknown} not in the shape "
-                             f"library {self.shapes_directory or 'shapes/'} (it has "
-                             f"{sorted(available)})")
+            raise CampaignError(f"campaign {self.name}: shapes.sets {unknown} not in the shape "
+                                f"library {self.shapes_directory or 'shapes/'} (it has "
+                                f"{sorted(available)})")
         return [(s, Path(p)) for s in sorted(chosen) for p in sorted(available[s])]
 
     def as_dict(self) -> dict:
@@ -147,6 +148,32 @@ def kernel_versions() -> dict:
     from meteorot_ros.physics.drag import TABLE_VERSION
     from meteorot_ros.physics.dynamics import KERNEL_VERSION
     return {"dynamics": KERNEL_VERSION, "direction_table": TABLE_VERSION}
+
+
+def code_identity() -> dict:
+    """Which code this is: the package version, and in a git checkout its
+    commit and whether the package's files differ from it (None where it
+    cannot be told). campaign.json records it for every run that writes."""
+    import subprocess
+    from importlib import metadata
+    out = {"package_version": None, "commit": None, "modified": None}
+    try:
+        out["package_version"] = metadata.version("meteorot_ros")
+    except metadata.PackageNotFoundError:
+        pass
+    root = Path(__file__).resolve().parents[2]
+    if not (root / ".git").exists():
+        return out
+    try:
+        def git(*args):
+            return subprocess.run(["git", "-C", str(root), *args], capture_output=True,
+                                  text=True, timeout=30, check=True).stdout.strip()
+        out["commit"] = git("rev-parse", "HEAD")
+        out["modified"] = bool(git("status", "--porcelain", "--untracked-files=no", "--",
+                                   "meteorot_ros"))
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return out
 
 
 def fingerprint_digest(fingerprint: dict) -> str:

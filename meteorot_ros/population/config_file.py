@@ -3,8 +3,8 @@
 `load_config(path)` reads a campaign file (see config/table1.yaml);
 `parse_config(mapping)` validates one already read; `config_from_dict` reads
 back the normalised configuration stored in a folder's campaign.json. Every
-bad value raises ValueError naming the file and the key. The physics owns
-the validation of its own concepts (`drag.check_interaction`,
+bad value raises CampaignError (a ValueError) naming the file and the key.
+The physics owns the validation of its own concepts (`drag.check_interaction`,
 `gas.check_gas_model`, `IntegratorSettings.from_overrides`); this module
 only says where in the file the value came from.
 """
@@ -16,16 +16,17 @@ import re
 from pathlib import Path
 
 from .config import DEFAULT_PER_CONFIG, ID_STRIDE, CampaignConfig, GasSpec
+from .errors import CampaignError
 
 # the keys of a campaign file; anything else is refused (typos must not pass)
 TOP_LEVEL_KEYS = ("name", "description", "seed", "per_config", "comet", "meteoroid",
                   "gas_models", "interactions", "sizes", "shapes", "shadowing",
                   "release_measure", "integrator", "statistics", "batch_size", "reference", "table_cache")
-COMET_KEYS = ("name", "radius", "mass", "perihelion_au", "semi_major_axis_au")
+COMET_KEYS = ("preset", "name", "radius", "mass", "perihelion_au", "semi_major_axis_au")
 
 
 def _fail(source, where, message):
-    raise ValueError(f"{source}: {where}: {message}")
+    raise CampaignError(f"{source}: {where}: {message}")
 
 
 def _number(source, where, value, *, low=None, high=None, integer=False, strict_low=True):
@@ -77,22 +78,25 @@ def _identity(raw, source):
 
 
 def _comet(raw, source):
-    from meteorot_ros.physics.comet import Comet
+    """`comet:` a preset name (physics.comet.COMET_PRESETS), or a mapping of
+    the fields, with `preset` (default encke) for the fields not given."""
+    from meteorot_ros.physics.comet import COMET_PRESETS, comet_from_spec
     comet_raw = raw.get("comet", {}) or {}
     if isinstance(comet_raw, str):
-        if comet_raw.lower() not in ("encke", "2p/encke", "2p"):
-            _fail(source, "comet", f"unknown preset {comet_raw!r} (give the fields "
-                                   f"{', '.join(COMET_KEYS)} or 'encke')")
-        comet_raw = {}
+        comet_raw = {"preset": comet_raw}
     if not isinstance(comet_raw, dict):
-        _fail(source, "comet", f"must be a mapping of {', '.join(COMET_KEYS)}")
+        _fail(source, "comet", f"must be a preset ({', '.join(COMET_PRESETS)}) or a mapping "
+                               f"of {', '.join(COMET_KEYS)}")
     bad = sorted(set(comet_raw) - set(COMET_KEYS))
     if bad:
         _fail(source, f"comet.{bad[0]}", f"unknown key (allowed: {', '.join(COMET_KEYS)})")
     values = {key: _number(source, f"comet.{key}", comet_raw[key], low=0.0)
-              for key in COMET_KEYS[1:] if key in comet_raw}
+              for key in COMET_KEYS[2:] if key in comet_raw}
+    preset = comet_raw.get("preset", "encke")
+    aliases = {"2p/encke": "encke", "2p": "encke"}
     try:
-        return Comet(name=str(comet_raw.get("name", "2P/Encke")), **values)
+        return comet_from_spec(aliases.get(str(preset).lower(), preset),
+                               comet_raw.get("name"), **values)
     except ValueError as exc:
         _fail(source, "comet", str(exc))
 
@@ -220,9 +224,10 @@ def _running(raw, source):
 
 def parse_config(raw: dict, source: str = "<campaign>", base_dir: Path | None = None
                  ) -> CampaignConfig:
-    """Validate a campaign mapping (as read from YAML); ValueError naming a bad value."""
+    """Validate a campaign mapping (as read from YAML); CampaignError naming a bad value."""
     if not isinstance(raw, dict):
-        raise ValueError(f"{source}: a campaign file must be a mapping, got {type(raw).__name__}")
+        raise CampaignError(f"{source}: a campaign file must be a mapping, got "
+                            f"{type(raw).__name__}")
     unknown = sorted(set(raw) - set(TOP_LEVEL_KEYS))
     if unknown:
         _fail(source, unknown[0], f"unknown key (allowed: {', '.join(TOP_LEVEL_KEYS)})")
@@ -246,11 +251,11 @@ def load_config(path) -> CampaignConfig:
     import yaml
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"campaign file {path}: no such file")
+        raise CampaignError(f"campaign file {path}: no such file")
     try:
         raw = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
-        raise ValueError(f"campaign file {path}: not valid YAML ({exc})") from None
+        raise CampaignError(f"campaign file {path}: not valid YAML ({exc})") from None
     return parse_config(raw, str(path), base_dir=path.resolve().parent)
 
 

@@ -1,16 +1,18 @@
-"""One kernel's reference-study table against another's, on the same draws.
+"""One integrator's reference-study table against another's, on the same draws.
 
 Meteoroid i of configuration c has the same shape, attitude and release in
-every campaign of the same seed, so a newer kernel's campaign folder is
+every campaign of the same seed, so the campaign folder of the newer code is
 summarised over the first `prefix` indices of each configuration (the older
 run's per_config by default) and each median is compared with the older
-kernel's `summary.json` in units of the combined bootstrap error (1 sigma).
-`bench/kernel_comparison.py` prints it (docs/kernel_comparison.md).
+code's `summary.json` in units of the combined bootstrap error (1 sigma).
+`bench/kernel_comparison.py` prints it (docs/studies/kernel_comparison.md).
 """
 
 from __future__ import annotations
 
 import math
+
+from .errors import CampaignError
 
 COMPARED = ("f_median", "v_median", "tumbling_median")
 
@@ -39,8 +41,8 @@ def compare(old_summary: dict, folder, prefix=None) -> tuple[list[str], dict]:
     sigmas = {name: [] for name in COMPARED}
     for new, full in zip(same, everything):
         if _key(new) not in old:
-            raise ValueError(f"configuration {_key(new)} is not in the older summary "
-                             f"(it has {sorted(old)})")
+            raise CampaignError(f"configuration {_key(new)} is not in the older summary "
+                                f"(it has {sorted(old)})")
         was = old[_key(new)]
         z = {name: _sigma(new, was, name) for name in COMPARED}
         for name in COMPARED:

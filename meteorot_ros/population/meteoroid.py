@@ -137,11 +137,20 @@ class WorkerContext:
         return self._tables[key]
 
     def fly(self, conf: Configuration, configuration: int, index: int, *,
-            sample_interval: float | None = None, on_sample=None) -> Flight:
-        """Meteoroid `index` of `conf`, drawn as meteoroid (configuration, index)."""
+            sample_interval: float | None = None, on_sample=None,
+            heliocentric=None) -> Flight:
+        """Meteoroid `index` of `conf`, drawn as meteoroid (configuration, index).
+
+        `heliocentric` (a `heliocentric.HeliocentricState`): released at that
+        comet state's distance, its direction turned onto that state's Sun
+        (`HeliocentricState.release_direction`), instead of the orbit draw's."""
         from meteorot_ros.physics.ejection import Release, eject
         draw = draw_meteoroid(self.config.seed, configuration, index, len(self.shapes),
                               self.samplers[conf.gas])
+        if heliocentric is not None:
+            draw = dataclasses.replace(
+                draw, r_au=heliocentric.r_au, true_anomaly=heliocentric.true_anomaly_deg(),
+                release_direction=heliocentric.release_direction(draw.release_direction))
         body = self.body(draw.shape_index, conf.size)
         state = eject(body, self.config.comet, self.gas[conf.gas], conf.interaction,
                       Release(draw.r_au, draw.true_anomaly), np.array(draw.attitude),

@@ -45,6 +45,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import integrate
 
+from .errors import CampaignError
+
 AU = 1.495978707e11                  # [m]
 GM_SUN = 1.32712440018e20            # [m^3 s^-2]
 SECONDS_PER_YEAR = 365.25 * 86400.0  # Julian year [s]
@@ -54,10 +56,10 @@ DEFAULT_RELEASE_MEASURE = "time"
 
 
 def check_release_measure(measure) -> str:
-    """The one validator of a release measure name; ValueError naming it."""
+    """The one validator of a release measure name; CampaignError naming it."""
     if measure not in RELEASE_MEASURES:
-        raise ValueError(f"unknown release measure {measure!r} "
-                         f"(choose from {', '.join(RELEASE_MEASURES)})")
+        raise CampaignError(f"unknown release measure {measure!r} "
+                            f"(choose from {', '.join(RELEASE_MEASURES)})")
     return measure
 
 
@@ -72,10 +74,10 @@ class KeplerOrbit:
         q, a = self.perihelion_au, self.semi_major_axis_au
         for name, value in (("perihelion_au", q), ("semi_major_axis_au", a)):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"orbit: {name} must be positive and finite, got {value!r}")
+                raise CampaignError(f"orbit: {name} must be positive and finite, got {value!r}")
         if not q < a:
-            raise ValueError(f"orbit: perihelion_au {q!r} must be below semi_major_axis_au "
-                             f"{a!r} (bound ellipse)")
+            raise CampaignError(f"orbit: perihelion_au {q!r} must be below semi_major_axis_au "
+                                f"{a!r} (bound ellipse)")
 
     @classmethod
     def of(cls, comet) -> "KeplerOrbit":
@@ -180,7 +182,7 @@ def _flux(gas_model, r_au: np.ndarray) -> np.ndarray:
 def _sublimation_eccentric_anomaly(orbit: KeplerOrbit, r_s: float) -> float:
     """E_s: where the outbound orbit crosses r_s (pi if the whole orbit is active)."""
     if not r_s > orbit.perihelion_au:
-        raise ValueError(
+        raise CampaignError(
             f"the gas model produces no gas anywhere on the orbit: its sublimation limit "
             f"r_s = {r_s!r} AU is inside the perihelion q = {orbit.perihelion_au!r} AU")
     if r_s >= orbit.aphelion_au:
@@ -211,8 +213,8 @@ class ReleaseSampler:
         density = _flux(gas_model, r) * (r if measure == "time" else 1.0 / r)
         density = np.where(r < r_s, np.maximum(density, 0.0), 0.0)
         if not np.any(density > 0.0) or not np.all(np.isfinite(density)):
-            raise ValueError(f"gas model {self.gas_model_name}: production flux is zero or "
-                             f"not finite everywhere on the orbit with r < r_s")
+            raise CampaignError(f"gas model {self.gas_model_name}: production flux is zero or "
+                                f"not finite everywhere on the orbit with r < r_s")
         h = np.diff(grid)
         mass = 0.5 * (density[:-1] + density[1:]) * h
         cdf = np.concatenate(([0.0], np.cumsum(mass)))

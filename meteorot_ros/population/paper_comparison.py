@@ -1,4 +1,4 @@
-"""The reference study against the paper's Table 1 (Capek 2014; issue 11).
+"""The reference study against the paper's Table 1 (Capek 2014).
 
 What the paper states, quoted as targets (never fitted to):
 - the one row it gives in full, M2002-050 diffuse (`PAPER_M2002_050_DIFFUSE`);
@@ -35,7 +35,7 @@ PAPER_LOW_BOUND = (0.10, 0.18)        # f(-2 sigma) / f, range over the 18 confi
 PAPER_HIGH_BOUND = (7.3, 13.6)        # f(+2 sigma) / f
 PAPER_TUMBLING_MEDIAN = 12.3          # deg, pooled
 SET_RATIO_LIMITS = (0.87, 1.15)       # a spread under 30 %
-ROW_TOLERANCE = 0.15                  # issue 11: f, v_ej and xi within 15 %
+ROW_TOLERANCE = 0.15                  # f, v_ej and xi of the full row agree within 15 %
 TUMBLING_DRIVERS = ("b_over_a", "c_over_a", "convexity", "windmill")
 
 

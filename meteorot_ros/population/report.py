@@ -28,6 +28,7 @@ import numpy as np
 from . import asymmetry_law
 from . import statistics as st
 from .config_file import config_from_dict
+from .errors import CampaignError
 from .results_store import ResultsStore
 
 SUMMARY_FILE = "summary.json"
@@ -151,8 +152,8 @@ def reference_fits(reference) -> tuple[dict, str]:
     if path.is_dir():
         path = path / SUMMARY_FILE
     if not path.is_file():
-        raise ValueError(f"reference {reference}: no {SUMMARY_FILE} (run `meteorot report` "
-                         f"on the reference campaign first)")
+        raise CampaignError(f"reference {reference}: no {SUMMARY_FILE} (run `meteorot report` "
+                            f"on the reference campaign first)")
     data = json.loads(path.read_text())
     fits = {}
     for interaction, f in (data.get("fits") or {}).items():
@@ -248,7 +249,7 @@ def _resolve_reference(reference, config, out_dir):
                 return None
             return path
         if reference is not None:
-            raise ValueError(f"reference {reference}: no {SUMMARY_FILE} there")
+            raise CampaignError(f"reference {reference}: no {SUMMARY_FILE} there")
     return None
 
 
@@ -260,7 +261,7 @@ def write_report(out_dir, reference=None) -> dict:
     out_dir = Path(out_dir)
     config, manifest, frame = load_campaign(out_dir)
     if frame.empty:
-        raise ValueError(f"{out_dir}: the campaign has no results yet")
+        raise CampaignError(f"{out_dir}: the campaign has no results yet")
     summaries = campaign_summaries(frame, config)
     fits = asymmetry_law.fit_asymmetry_law(summaries)
     fit_notes = {k: asymmetry_law.unfitted_reason(summaries, k)

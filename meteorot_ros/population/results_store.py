@@ -28,6 +28,8 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from .errors import CampaignError, CampaignWriteError
+
 CAMPAIGN_FILE = "campaign.json"
 RESULTS_DIR = "results.parquet"
 LOCK_FILE = ".campaign.lock"
@@ -79,7 +81,7 @@ class ResultsStore:
 
     def read_manifest(self) -> dict:
         if not self.exists():
-            raise ValueError(f"{self.root}: not a campaign folder (no {CAMPAIGN_FILE})")
+            raise CampaignError(f"{self.root}: not a campaign folder (no {CAMPAIGN_FILE})")
         return json.loads(self.manifest_path.read_text())
 
     def write_manifest(self, manifest: dict) -> None:
@@ -123,7 +125,7 @@ class ResultsStore:
                 frame = pd.concat([pd.read_parquet(self.results / b.filename) for b in run],
                                   ignore_index=True)
                 if len(frame) != merged.size:
-                    raise ValueError(f"{self.results}: parts of {merged} hold {len(frame)} rows")
+                    raise CampaignError(f"{self.results}: parts of {merged} hold {len(frame)} rows")
                 self._write_frame(merged, frame)
         for b in _covered(self._parts()):
             (self.results / b.filename).unlink()
@@ -169,10 +171,11 @@ class ResultsStore:
             # and a later run (after space is freed) resumes with this batch
             tmp.unlink(missing_ok=True)
             kept = len(self.batches())
-            raise OSError(exc.errno, f"cannot write campaign results {target}: "
-                          f"{exc.strerror or exc}; the {len(frame)} meteoroid(s) of that batch "
-                          f"are not saved, the {kept} part file(s) already written are kept; "
-                          f"free some space and run the campaign again to resume") from None
+            raise CampaignWriteError(
+                exc.errno, f"cannot write campaign results {target}: "
+                f"{exc.strerror or exc}; the {len(frame)} meteoroid(s) of that batch "
+                f"are not saved, the {kept} part file(s) already written are kept; "
+                f"free some space and run the campaign again to resume") from None
         _fsync_dir(self.results)
 
     def read(self):
@@ -184,8 +187,8 @@ class ResultsStore:
         frame = pd.concat([pd.read_parquet(p) for p in parts], ignore_index=True)
         dup = frame.duplicated(["configuration", "index"])
         if dup.any():
-            raise ValueError(f"{self.results}: {int(dup.sum())} duplicated meteoroids "
-                             f"(overlapping part files)")
+            raise CampaignError(f"{self.results}: {int(dup.sum())} duplicated meteoroids "
+                                f"(overlapping part files)")
         return frame.sort_values(["configuration", "index"], kind="stable",
                                  ignore_index=True)
 
@@ -198,8 +201,8 @@ class ResultsStore:
             try:
                 fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError:
-                raise ValueError(f"{self.root}: another campaign is writing to this folder "
-                                 f"(lock held)") from None
+                raise CampaignError(f"{self.root}: another campaign is writing to this folder "
+                                    f"(lock held)") from None
             yield
         finally:
             handle.close()

@@ -41,6 +41,7 @@ import numpy as np
 from meteorot_ros.physics.final_state import FinalState, Outcome, RotationMode
 
 from .asymmetry_law import AsymmetryFit, fit_asymmetry_law
+from .errors import CampaignError
 
 QUANTILES = (0.02275, 0.5, 0.97725)       # -2 sigma, median, +2 sigma
 DEFAULT_BOOTSTRAP = 1000
@@ -228,7 +229,7 @@ def _records(states):
     if hasattr(states, "to_dict") and hasattr(states, "columns"):  # pandas DataFrame
         missing = [c for c in COLUMNS if c not in states.columns]
         if missing:
-            raise ValueError(f"results table lacks the columns {', '.join(missing)}")
+            raise CampaignError(f"results table lacks the columns {', '.join(missing)}")
         return states[list(COLUMNS)].to_dict("records")
     return states
 
@@ -396,7 +397,7 @@ class PopulationStatistics:
 
     def __init__(self, *, n_bootstrap: int = DEFAULT_BOOTSTRAP, seed: int = 0):
         if int(n_bootstrap) < 0:
-            raise ValueError(f"n_bootstrap must be >= 0, got {n_bootstrap!r}")
+            raise CampaignError(f"n_bootstrap must be >= 0, got {n_bootstrap!r}")
         self.n_bootstrap = int(n_bootstrap)
         self.seed = int(seed)
         self._columns: dict[ConfigurationKey, _Columns] = {}
@@ -417,7 +418,7 @@ class PopulationStatistics:
         if hasattr(states, "groupby") and hasattr(states, "columns"):   # a DataFrame
             missing = [c for c in COLUMNS if c not in states.columns]
             if missing:
-                raise ValueError(f"results table lacks the columns {', '.join(missing)}")
+                raise CampaignError(f"results table lacks the columns {', '.join(missing)}")
             keys = list(zip(states["gas_model"].astype(str), states["interaction"].astype(str),
                             states["size"].astype(float)))
             order = {}

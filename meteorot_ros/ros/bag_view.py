@@ -1,12 +1,12 @@
-"""A 3-D view of a bag: the markers at their poses in the `comet` frame.
+"""A 3-D view of a bag: the meteoroids' meshes along their paths in the `comet` frame.
 
-Everything drawn comes from the bag's own messages: the Marker meshes
-(TRIANGLE_LIST, body frame, decoded through `conversions`) placed at their
-recorded poses (ADD only; a DELETE ends a meteoroid's markers), the bag's
-/tf transforms comet -> meteoroid_<id> as flight paths (`bags.transforms`;
-a bag without /tf falls back to the Odometry positions), and the nucleus
-radius from the first transform of each flight (the release point lies on
-the surface). Each meteoroid leaves from its own release direction on the
+Everything drawn comes from the bag's own messages: each meteoroid's mesh
+(the first ADD of its TRIANGLE_LIST in the bag's MarkerArrays, body frame,
+at true size: `markers.true_points`) placed at poses of its frame from the
+bag's /tf transforms comet -> meteoroid_<id>, which are also its flight
+path (`bags.transforms`; a bag without /tf falls back to the Odometry
+poses), and the nucleus radius from the first transform of each flight (the
+release point lies on the surface). Each meteoroid leaves from its own release direction on the
 sunlit hemisphere (Sun along +x), so the paths fan out into a coma. Meteoroids are centimetres across and fly 100 km, so the meshes
 are enlarged by a stated factor; the right panel shows one meteoroid's
 successive markers side by side at their true attitudes (its tumbling).
@@ -21,7 +21,9 @@ import numpy as np
 
 
 def load_view_data(bag, *, allow_incomplete: bool = False):
-    """{meteoroid id: {"markers": [(t, Marker)], "path": (N, 3) positions}}.
+    """{meteoroid id: {"markers": [(t, Marker)], "path": (N, 3) positions,
+    "poses": [(t, translation, rotation)]}}: "markers" holds the mesh Marker
+    (its first ADD) once per pose drawn, at the attitudes of up to 8 poses.
 
     Paths from the bag's /tf (comet -> meteoroid_<id>), or from its Odometry
     when it has no /tf (a bag recorded before the recorder wrote TF)."""
@@ -31,38 +33,47 @@ def load_view_data(bag, *, allow_incomplete: bool = False):
     from meteorot_ros.ros import conversions as conv
     has_tf = conv.TOPIC_TF in bag_info(bag, allow_incomplete=allow_incomplete).topics
     paths = conv.TOPIC_TF if has_tf else conv.TOPIC_ODOMETRY
-    data = {}
+    data, meshes = {}, {}
+
+    def entry(mid):
+        return data.setdefault(mid, {"markers": [], "path": [], "poses": []})
     for record in read_bag(bag, topics=[conv.TOPIC_MARKER, paths],
                            allow_incomplete=allow_incomplete):
         if conv.interface_name(record.topic) == conv.TOPIC_MARKER:
-            msg = deserialize_message(record.data, conv.Marker)
-            entry = data.setdefault(int(msg.id), {"markers": [], "path": []})
-            if msg.action == conv.Marker.ADD:
-                entry["markers"].append((conv.stamp_to_seconds(msg.header.stamp), msg))
+            array = deserialize_message(record.data, conv.TOPIC_TYPES[conv.TOPIC_MARKER])
+            for msg in array.markers:
+                if msg.ns == conv.MARKER_NAMESPACE and msg.action == conv.Marker.ADD:
+                    meshes.setdefault(int(msg.id), msg)
         elif record.topic == conv.TOPIC_TF:
             for t in decode_tf_message(record.data):
                 if t.parent == conv.COMET_FRAME:
-                    mid = conv.meteoroid_id_from_frame(t.child)
-                    data.setdefault(mid, {"markers": [], "path": []})["path"].append(
-                        t.translation)
+                    entry(conv.meteoroid_id_from_frame(t.child))["poses"].append(
+                        (t.stamp_ns * 1e-9, t.translation, t.rotation))
         else:
             msg = deserialize_message(record.data, conv.Odometry)
-            mid = conv.meteoroid_id_of(msg)
-            p = msg.pose.pose.position
-            data.setdefault(mid, {"markers": [], "path": []})["path"].append((p.x, p.y, p.z))
-    for entry in data.values():
-        entry["path"] = np.array(entry["path"], dtype=float).reshape(-1, 3)
-        entry["markers"].sort(key=lambda item: item[0])
+            p, q = msg.pose.pose.position, msg.pose.pose.orientation
+            entry(conv.meteoroid_id_of(msg))["poses"].append(
+                (conv.stamp_to_seconds(msg.header.stamp), (p.x, p.y, p.z),
+                 (q.x, q.y, q.z, q.w)))
+    for mid, e in data.items():
+        e["poses"].sort(key=lambda pose: pose[0])
+        e["path"] = np.array([p for _, p, _ in e["poses"]], dtype=float).reshape(-1, 3)
+        if mid in meshes and e["poses"]:
+            picks = np.unique(np.linspace(0, len(e["poses"]) - 1, 8).astype(int))
+            e["markers"] = [(e["poses"][k][0], meshes[mid], e["poses"][k]) for k in picks]
     return data
 
 
-def _triangles(msg, enlarge: float, about=None):
-    """Marker triangles in `comet`, the mesh enlarged about its pose."""
-    from meteorot_ros.ros import conversions as conv
-    pos = msg.pose.position
-    centre = np.array([pos.x, pos.y, pos.z]) if about is None else np.asarray(about)
-    tri = conv.marker_triangles(msg) - np.array([pos.x, pos.y, pos.z])
-    return centre + enlarge * tri
+def _triangles(item, enlarge: float, about=None):
+    """A mesh Marker's triangles in `comet` at one pose of its frame, true size
+    times `enlarge` (about the pose's position, or about `about`)."""
+    from meteorot_ros.physics.spin import rotate
+    from meteorot_ros.ros.markers import true_points
+    _, msg, (_, translation, rotation) = item
+    body = true_points(msg)
+    turned = np.array([rotate(rotation, p) for p in body]).reshape(-1, 3)
+    centre = np.asarray(translation if about is None else about, dtype=float)
+    return (centre + enlarge * turned).reshape(-1, 3, 3)
 
 
 def render_bag_view(bag, path, *, max_meteoroids: int = 12, title: str | None = None,
@@ -71,6 +82,7 @@ def render_bag_view(bag, path, *, max_meteoroids: int = 12, title: str | None = 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+    from meteorot_ros.ros.markers import true_points
 
     data = load_view_data(bag, allow_incomplete=allow_incomplete)
     ids = sorted(i for i, e in data.items() if e["markers"])[:max_meteoroids]
@@ -79,7 +91,7 @@ def render_bag_view(bag, path, *, max_meteoroids: int = 12, title: str | None = 
     starts = [data[i]["path"][0] for i in ids if len(data[i]["path"])]
     radius = float(np.median([np.linalg.norm(p) for p in starts])) if starts else 1.0
     extent = max(float(np.max(np.abs(data[i]["path"]))) for i in ids if len(data[i]["path"]))
-    size = max(float(np.ptp(conv_points(data[ids[0]]["markers"][0][1]), axis=0).max()), 1e-9)
+    size = max(float(np.ptp(true_points(data[ids[0]]["markers"][0][1]), axis=0).max()), 1e-9)
     target = 0.06 * extent / size
     decade = 10 ** math.floor(math.log10(target))
     enlarge = max(m * decade for m in (1, 2, 5) if m * decade <= target)
@@ -95,8 +107,8 @@ def render_bag_view(bag, path, *, max_meteoroids: int = 12, title: str | None = 
         if len(entry["path"]):
             p = entry["path"]
             ax.plot(p[:, 0], p[:, 1], p[:, 2], color=colour, lw=0.8)
-        for _, msg in entry["markers"]:
-            poly = Poly3DCollection(_triangles(msg, enlarge), facecolor=colour,
+        for item in entry["markers"]:
+            poly = Poly3DCollection(_triangles(item, enlarge), facecolor=colour,
                                     edgecolor="none", alpha=0.9)
             ax.add_collection3d(poly)
     points = np.vstack([data[i]["path"] for i in ids if len(data[i]["path"])]
@@ -117,13 +129,28 @@ def render_bag_view(bag, path, *, max_meteoroids: int = 12, title: str | None = 
                  f"x{enlarge:g}),\npaths from /tf, nucleus R = {radius / 1e3:.2f} km, "
                  f"from {Path(bag).name}", fontsize=10)
 
-    # one meteoroid: its markers side by side, true attitudes, in flight order
+    _draw_one_meteoroid(fig.add_subplot(1, 2, 2, projection="3d"), data, ids, size)
+    fig.suptitle(title or "meteorot bag: /tf paths and the meshes of meteorot/marker in "
+                          "`comet`",
+                 fontsize=12)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _draw_one_meteoroid(ax2, data, ids, size) -> None:
+    """The right panel: one meteoroid's mesh at successive attitudes, in flight order."""
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
     mid = max(ids, key=lambda i: len(data[i]["markers"]))
     markers = data[mid]["markers"][:8]
-    ax2 = fig.add_subplot(1, 2, 2, projection="3d")
     spacing = 1.6 * size
-    for k, (t, msg) in enumerate(markers):
-        tri = _triangles(msg, 1.0, about=(k * spacing, 0.0, 0.0))
+    for k, item in enumerate(markers):
+        t = item[0]
+        tri = _triangles(item, 1.0, about=(k * spacing, 0.0, 0.0))
         ax2.add_collection3d(Poly3DCollection(tri, facecolor=plt.cm.copper(0.3 + 0.08 * k),
                                               edgecolor="0.2", linewidth=0.1))
         ax2.text(k * spacing, 0.0, -0.9 * size, f"t={t:.0f}s", fontsize=7, ha="center")
@@ -134,17 +161,5 @@ def render_bag_view(bag, path, *, max_meteoroids: int = 12, title: str | None = 
     ax2.set_box_aspect((len(markers) * 2 * half, 2 * half, 2 * half))
     ax2.view_init(elev=20, azim=-75)
     ax2.set_axis_off()
-    ax2.set_title(f"meteoroid_{mid}: marker attitude (comet frame) at successive "
-                  f"samples", fontsize=10)
-    fig.suptitle(title or "meteorot bag: /tf paths and visualization_msgs/Marker in `comet`",
-                 fontsize=12)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-def conv_points(msg) -> np.ndarray:
-    return np.array([[p.x, p.y, p.z] for p in msg.points], dtype=float)
+    ax2.set_title(f"meteoroid_{mid}: its mesh at the attitudes of its frame (comet "
+                  f"frame) along its flight", fontsize=10)

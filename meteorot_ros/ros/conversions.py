@@ -7,8 +7,9 @@ nothing else, so a bag can only ever mean one thing.
 Identity. Every per-meteoroid message names its meteoroid through a frame:
 `meteoroid_<id>` is the body frame of meteoroid <id> (physics spec section
 1), carried as Odometry.child_frame_id, WrenchStamped/InertiaStamped
-header.frame_id, Marker.id (and Marker.ns "meteoroid"), and the final
-state's DiagnosticStatus.name / hardware_id.
+header.frame_id, a mesh Marker's id in Marker.ns "meteoroid" (and its
+header.frame_id; `markers` builds them), and the final state's
+DiagnosticStatus.name / hardware_id.
 
 Final state. diagnostic_msgs/DiagnosticArray with one DiagnosticStatus:
 name and hardware_id `meteoroid_<id>`, message = outcome, level OK for
@@ -23,9 +24,14 @@ Stamps are simulation time (`stamp_from_seconds`), from `sim_time.SIM_EPOCH_NS`.
 Release direction. A flight is integrated along +x; meteoroid <id> is
 published turned by `physics.spin.release_rotation` of its final state's
 release direction (`release_quaternion`): its pose in `comet` (position and
-orientation), and so its Marker and TF, are turned; what is in the body frame
-(Odometry twist, WrenchStamped, InertiaStamped, the Marker's points) does not
-turn with it and is published as integrated, bit for bit.
+orientation), and so its TF and the mesh Marker that TF carries, are turned;
+what is in the body frame (Odometry twist, WrenchStamped, InertiaStamped, the
+Marker's points) does not turn with it and is published as integrated, bit
+for bit.
+
+Markers. `meteorot/marker` is a visualization_msgs/MarkerArray: the scene
+of the viewers (the nucleus, the meshes in flight in their own frames),
+built in `markers`.
 
 TF. `odometry_transform` is the comet -> meteoroid_<id> transform of an
 Odometry (its pose, its stamp); `bags.transforms` writes it as TFMessage CDR
@@ -46,16 +52,16 @@ from geometry_msgs.msg import (Inertia, InertiaStamped, Point, Pose, Quaternion,
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import PointCloud2
-from std_msgs.msg import ColorRGBA, Header
-from visualization_msgs.msg import Marker
+from std_msgs.msg import Header
+from visualization_msgs.msg import Marker, MarkerArray
 
 from meteorot_ros.bags.transforms import Transform
 from meteorot_ros.physics.final_state import FinalState
 from meteorot_ros.physics.spin import conjugate, quaternion_multiply, release_rotation, rotate
-from meteorot_ros.shape_library.meshes import decimate_mesh  # noqa: F401  (the Marker mesh)
 from meteorot_ros.ros.topics import (  # noqa: F401
-    SIMULATOR_TOPICS, TOPIC_CLOCK, TOPIC_DIAGNOSTICS, TOPIC_FINAL_STATE, TOPIC_INERTIA,
-    TOPIC_MARKER, TOPIC_ODOMETRY, TOPIC_SUMMARY, TOPIC_SWARM, TOPIC_WRENCH, interface_name)
+    SIMULATOR_TOPICS, TOPIC_CLOCK, TOPIC_COMET_STATE, TOPIC_DIAGNOSTICS, TOPIC_FINAL_STATE,
+    TOPIC_INERTIA, TOPIC_MARKER, TOPIC_ODOMETRY, TOPIC_SUMMARY, TOPIC_SWARM, TOPIC_WRENCH,
+    interface_name)
 from meteorot_ros.ros.topics import TOPIC_TF, TOPIC_TF_STATIC  # noqa: F401
 
 COMET_FRAME = "comet"
@@ -64,18 +70,19 @@ MARKER_NAMESPACE = "meteoroid"
 POPULATION_COMPLETE = "population_complete"
 SUMMARY_PREFIX = "meteorot/"
 
-# topic -> message type, the streams of the ROS interface (docs/ros-interface.md);
+# topic -> message type, the streams of the ROS interface (docs/reference/ros-interface.md);
 # the names (and SIMULATOR_TOPICS) live in the ROS-free `topics`
 TOPIC_TYPES = {
     TOPIC_FINAL_STATE: DiagnosticArray,
     TOPIC_ODOMETRY: Odometry,
     TOPIC_WRENCH: WrenchStamped,
     TOPIC_INERTIA: InertiaStamped,
-    TOPIC_MARKER: Marker,
+    TOPIC_MARKER: MarkerArray,
     TOPIC_CLOCK: Clock,
     TOPIC_SUMMARY: DiagnosticArray,
     TOPIC_SWARM: PointCloud2,
     TOPIC_DIAGNOSTICS: DiagnosticArray,
+    TOPIC_COMET_STATE: Odometry,
 }
 
 
@@ -144,7 +151,7 @@ def meteoroid_id_of(msg) -> int:
         return meteoroid_id_from_frame(msg.child_frame_id)
     if isinstance(msg, (WrenchStamped, InertiaStamped)):
         return meteoroid_id_from_frame(msg.header.frame_id)
-    if isinstance(msg, Marker):
+    if isinstance(msg, Marker) and msg.ns == MARKER_NAMESPACE:
         return int(msg.id)
     if isinstance(msg, DiagnosticArray) and len(msg.status) == 1:
         return meteoroid_id_from_frame(msg.status[0].name)
@@ -388,57 +395,6 @@ def body_to_inertia(body, meteoroid_id: int, stamp_seconds: float) -> InertiaSta
                       frame_id=meteoroid_frame(meteoroid_id)),
         inertia=Inertia(m=float(body.mass), com=Vector3(x=0.0, y=0.0, z=0.0),
                         ixx=i1, ixy=0.0, ixz=0.0, iyy=i2, iyz=0.0, izz=i3))
-
-
-def body_to_marker(body, meteoroid_id: int, stamp_seconds: float, position, attitude, *,
-                   max_triangles: int = 200, color=(0.55, 0.45, 0.35, 1.0),
-                   mesh=None) -> Marker:
-    """TRIANGLE_LIST of the (decimated) body mesh placed at the pose in `comet`.
-
-    Points are in the body frame (Marker.pose places them), in metres at
-    the body's true size, scale 1. `mesh` = (vertices, faces) already
-    decimated, to skip the work for every sample of the same meteoroid.
-    """
-    if mesh is None:
-        mesh = decimate_mesh(body.vertices, body.faces, max_triangles)
-    vertices, faces = mesh
-    msg = _marker(meteoroid_id, stamp_seconds, Marker.ADD)
-    msg.type = Marker.TRIANGLE_LIST
-    msg.pose = _pose(position, attitude)
-    msg.scale = Vector3(x=1.0, y=1.0, z=1.0)
-    msg.color = ColorRGBA(r=float(color[0]), g=float(color[1]), b=float(color[2]),
-                          a=float(color[3]))
-    msg.frame_locked = False
-    tri = vertices[faces.reshape(-1)]
-    msg.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in tri]
-    return msg
-
-
-def marker_delete(meteoroid_id: int, stamp_seconds: float) -> Marker:
-    """DELETE of meteoroid <id>'s Marker: it has left the domain (its flight ended)."""
-    return _marker(meteoroid_id, stamp_seconds, Marker.DELETE)
-
-
-def _marker(meteoroid_id: int, stamp_seconds: float, action: int) -> Marker:
-    """The Marker of meteoroid <id> in `comet` (its identity: ns and id), with `action`."""
-    msg = Marker()
-    msg.header.stamp = stamp_from_seconds(stamp_seconds)
-    msg.header.frame_id = COMET_FRAME
-    msg.ns = MARKER_NAMESPACE
-    msg.id = int(meteoroid_id)
-    msg.action = action
-    return msg
-
-
-def marker_triangles(msg: Marker) -> np.ndarray:
-    """(T, 3, 3) triangles of a TRIANGLE_LIST marker in the `comet` frame."""
-    pts = np.array([[p.x, p.y, p.z] for p in msg.points], dtype=float)
-    q = msg.pose.orientation
-    pos = msg.pose.position
-    scale = np.array([msg.scale.x, msg.scale.y, msg.scale.z])
-    world = np.array([rotate((q.x, q.y, q.z, q.w), p * scale) for p in pts])
-    world += np.array([pos.x, pos.y, pos.z])
-    return world.reshape(-1, 3, 3)
 
 
 # --- summary -------------------------------------------------------------------------

@@ -18,15 +18,18 @@ import time
 from meteorot_ros.ros.population_member import integrate_member
 
 
-def member_results(params: dict, indices):
-    """MemberResults of `indices`, in index order."""
+def member_results(params: dict, indices, heliocentric=None):
+    """MemberResults of `indices`, in index order. `heliocentric()`, called as
+    each integration starts (it may wait), gives the comet state it starts
+    from (None: the orbit draw's)."""
     workers = int(params["workers"])
+    state = heliocentric or (lambda: None)
     if workers <= 1:
         for index in indices:
-            yield integrate_member(params, index)
+            yield integrate_member(params, index, state())
         return
     from meteorot_ros.population.executors import bounded_pool
-    tasks = ((index, (params, index)) for index in indices)
+    tasks = ((index, (params, index, state())) for index in indices)
     for _, result in bounded_pool(integrate_member, tasks, workers, in_flight=2 * workers,
                                   ordered=True):
         yield result
@@ -35,8 +38,9 @@ def member_results(params: dict, indices):
 class IntegratorFeed:
     """MemberResults in index order from a started integrator thread."""
 
-    def __init__(self, params: dict, stop: threading.Event):
+    def __init__(self, params: dict, stop: threading.Event, heliocentric=None):
         self.params = params
+        self._heliocentric = heliocentric
         self._stop = stop
         self._queue = queue.Queue(maxsize=max(8, 4 * int(params["workers"])))
         self._peeked = None
@@ -46,7 +50,7 @@ class IntegratorFeed:
     def _feed(self) -> None:
         first, count = int(self.params["first_index"]), int(self.params["count"])
         indices = range(first, first + count) if count > 0 else itertools.count(first)
-        results = member_results(self.params, indices)
+        results = member_results(self.params, indices, self._heliocentric)
         try:
             for result in results:
                 while not self._stop.is_set():

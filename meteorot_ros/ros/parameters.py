@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from meteorot_ros.physics.drag import INTERACTIONS, check_interaction
+from meteorot_ros.physics.comet import COMET_FIELDS, COMET_PRESETS, comet_from_spec
 from meteorot_ros.physics.ejection import METHODS, IntegratorSettings
 from meteorot_ros.physics.gas import GAS_MODEL_NAMES, gas_model
 from meteorot_ros.population.orbit import DEFAULT_RELEASE_MEASURE, RELEASE_MEASURES
@@ -36,6 +37,10 @@ from meteorot_ros.ros import topics
 
 DOUBLE, INTEGER, STRING, BOOL, STRING_ARRAY = ("double", "integer", "string", "bool",
                                                "string_array")
+class ParameterError(ValueError):
+    """A node parameter value the specification refuses (one line naming it)."""
+
+
 KIND_TEXT = {DOUBLE: "a number (double)", INTEGER: "an integer", STRING: "a string",
              BOOL: "a boolean (true or false)", STRING_ARRAY: "a list of strings"}
 
@@ -67,6 +72,10 @@ def _table(*params: Parameter) -> dict:
 
 
 CLOCK_MODES = ("batch", "paced", "follow")
+COMET_STATE_SOURCES = ("orbit", "topic")
+# the simulator's comet parameters: the preset's fields they override (0: do not)
+COMET_PARAMETERS = dict(zip(("comet_radius", "comet_mass", "perihelion_au",
+                             "semi_major_axis_au"), COMET_FIELDS))
 
 SIMULATOR = _table(
     Parameter("gas_model", STRING, "M2002-050", "gas ejection model",
@@ -81,7 +90,26 @@ SIMULATOR = _table(
               "release points on the orbit uniform in time or in true anomaly (the "
               "paper's reading), both weighted by the gas production rate",
               choices=tuple(RELEASE_MEASURES)),
-    Parameter("comet", STRING, "encke", "comet preset", choices=("encke",)),
+    Parameter("comet", STRING, "encke",
+              "comet preset, as a campaign file's `comet:` (physics.comet.COMET_PRESETS)",
+              choices=tuple(COMET_PRESETS)),
+    Parameter("comet_radius", DOUBLE, 0.0, "nucleus radius Rc [m] (0: the preset's)",
+              range=(0.0, 1.0e6)),
+    Parameter("comet_mass", DOUBLE, 0.0, "nucleus mass Mc [kg] (0: the preset's)",
+              range=(0.0, 1.0e20)),
+    Parameter("perihelion_au", DOUBLE, 0.0, "orbit perihelion q [AU] (0: the preset's)",
+              range=(0.0, 1.0e3)),
+    Parameter("semi_major_axis_au", DOUBLE, 0.0,
+              "orbit semi-major axis a [AU] (0: the preset's)", range=(0.0, 1.0e4)),
+    Parameter("comet_state_source", STRING, "orbit",
+              "orbit: each release draws its heliocentric distance on the comet's orbit; "
+              "topic: from the latest heliocentric comet state a host publishes on "
+              "meteorot/comet_state (releases wait for the first)",
+              choices=COMET_STATE_SOURCES),
+    Parameter("publish_comet_frame", BOOL, True,
+              "publish the comet frame where tf2_msgs exists: <parent_frame> -> comet at the "
+              "origin on /tf_static (orbit), <state frame> -> comet at each comet state on "
+              "/tf (topic); false: the host publishes it"),
     Parameter("shape_sets", STRING_ARRAY, ("clay", "fragments", "gravel"),
               "shape sets to draw meteoroids from (folders of shapes_directory)"),
     Parameter("shapes_directory", STRING, "",
@@ -102,8 +130,12 @@ SIMULATOR = _table(
     Parameter("sample_interval", DOUBLE, 60.0,
               "simulation time between trajectory samples [s] (0: no trajectory streams)",
               range=(0.0, 1.0e7)),
-    Parameter("marker_every", INTEGER, 10,
-              "publish a Marker every N trajectory samples (0: never)", range=(0, 1_000_000)),
+    Parameter("markers", BOOL, True,
+              "viewers: each meteoroid's mesh once per flight in its own frame, deleted at "
+              "its end, and the nucleus in comet (false: no markers)"),
+    Parameter("mesh_display_scale", DOUBLE, 1.0,
+              "viewers: the markers' meshes drawn this many times their true size, so that "
+              "millimetre bodies show at coma distances (1: true size)", range=(1.0, 1.0e7)),
     Parameter("marker_triangles", INTEGER, 200, "facets of the decimated marker mesh",
               range=(4, 100_000)),
     Parameter("max_publish_rate", DOUBLE, 2000.0,
@@ -126,7 +158,7 @@ SIMULATOR = _table(
               range=(0.0, 86400.0)),
     Parameter("method", STRING, IntegratorSettings.method,
               "integrator: splitting (DOP853 to 1.3 Rc, then the exact torque-free flow "
-              "between kicks, 5 steps per rotation; kernel 4) or dop853 all the way",
+              "between kicks, 5 steps per rotation) or dop853 all the way",
               choices=METHODS),
     Parameter("rtol", DOUBLE, 0.0,
               "relative tolerance of DOP853's step control, inside 1.3 Rc with the "
@@ -137,7 +169,7 @@ SIMULATOR = _table(
     Parameter("max_steps", INTEGER, 0, "step limit (0: the integrator's default)",
               range=(0, 2**62)),
     Parameter("exit_when_done", BOOL, True, "end the node after the population"),
-    # co-simulation (docs/ros-interface.md, "Co-simulation")
+    # co-simulation (docs/reference/ros-interface.md, "Co-simulation")
     Parameter("autostart", BOOL, True,
               "configure and activate at start (false: stay unconfigured for a lifecycle "
               "manager)"),
@@ -191,6 +223,12 @@ STATISTICS = _table(
               "frame the comet frame hangs under on the bag's /tf_static"),
     Parameter("topics", STRING_ARRAY, topics.SIMULATOR_TOPICS,
               "topics to record (relative names resolve in the node's namespace)"),
+    Parameter("host_topics", STRING_ARRAY, (),
+              "a host's topics to record as well (e.g. [/spacecraft/odometry]; read at "
+              "configure)", read_only=False),
+    Parameter("host_topic_types", STRING_ARRAY, (),
+              "the message type of each host_topics entry, in order (e.g. "
+              "[nav_msgs/msg/Odometry])", read_only=False),
     Parameter("autostart", BOOL, True,
               "configure and activate at start (false: stay unconfigured for a lifecycle "
               "manager)"),
@@ -236,12 +274,21 @@ def declare(ros_node, declared: dict) -> dict:
     """Declare every (default, descriptor) of `declared` (see `declarations`)
     on `ros_node`; returns {name: value}. A value that ROS refuses (out of
     range, wrong type) is a ValueError naming the parameter."""
+    from rclpy.parameter import Parameter as RosParameter
     values = {}
     for name, (default, descriptor) in declared.items():
         try:
-            ros_node.declare_parameter(name, default, descriptor)
+            if isinstance(default, list) and not default:
+                # rclpy reads [] as a byte array: an empty string array is declared
+                # by its type, then set (unless the node was given a value)
+                ros_node.declare_parameter(name, RosParameter.Type.STRING_ARRAY, descriptor)
+                if ros_node.get_parameter_or(name).type_ == RosParameter.Type.NOT_SET:
+                    ros_node.set_parameters([RosParameter(name, RosParameter.Type.STRING_ARRAY,
+                                                          [])])
+            else:
+                ros_node.declare_parameter(name, default, descriptor)
         except Exception as exc:       # rclpy's own exceptions: name the parameter
-            raise ValueError(f"parameter {name!r}: {exc}") from None
+            raise ParameterError(f"parameter {name!r}: {exc}") from None
         values[name] = ros_node.get_parameter(name).value
     return values
 
@@ -257,7 +304,7 @@ _EXPONENT_FLOAT = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
 
 
 def _refuse(node, p, value, why):
-    raise ValueError(f"parameter {node}.{p.name}: {value!r} {why} (allowed: {p.allowed()})")
+    raise ParameterError(f"parameter {node}.{p.name}: {value!r} {why} (allowed: {p.allowed()})")
 
 
 def coerce(node: str, p: Parameter, value):
@@ -308,17 +355,17 @@ def check_parameters(params: dict) -> dict:
     out = {}
     for node, values in params.items():
         if node not in NODES:
-            raise ValueError(f"unknown node {node!r} (the nodes: {', '.join(NODES)})")
+            raise ParameterError(f"unknown node {node!r} (the nodes: {', '.join(NODES)})")
         table = {**NODES[node], **BUILTIN}
         checked = defaults(node)
         for name, value in (values or {}).items():
             if name not in table:
                 others = [n for n in NODES if n != node and name in NODES[n]]
                 if others:
-                    raise ValueError(f"parameter {node}.{name}: not a parameter of the {node} "
+                    raise ParameterError(f"parameter {node}.{name}: not a parameter of the {node} "
                                      f"node (it is one of the {others[0]} node's: "
                                      f"--set {others[0]}.{name}=...)")
-                raise ValueError(f"parameter {node}.{name}: unknown (the {node} node's "
+                raise ParameterError(f"parameter {node}.{name}: unknown (the {node} node's "
                                  f"parameters: {', '.join(table)})")
             checked[name] = coerce(node, table[name], value)
         out[node] = checked
@@ -327,6 +374,21 @@ def check_parameters(params: dict) -> dict:
     if "statistics" in out:
         check_statistics(out["statistics"])
     return out
+
+
+def comet(values: dict):
+    """The simulator's Comet: its `comet` preset with the explicit fields that
+    are not 0 (ValueError naming the parameters of a comet that cannot be)."""
+    overrides = {field: float(values[name]) for name, field in COMET_PARAMETERS.items()
+                 if float(values.get(name, 0.0)) > 0.0}
+    try:
+        return comet_from_spec(values.get("comet", "encke"), **overrides)
+    except ValueError as exc:
+        given = ", ".join(f"{n}={values[n]!r}" for n in COMET_PARAMETERS if n in values
+                          and float(values[n]) > 0.0)
+        raise ParameterError(f"parameters simulator.comet / {' / '.join(COMET_PARAMETERS)}: "
+                         f"{exc} (comet {values.get('comet')!r}"
+                         f"{', ' + given if given else ''})") from None
 
 
 def integrator_settings(values: dict) -> dict:
@@ -342,13 +404,14 @@ def integrator_settings(values: dict) -> dict:
 
 
 _FRAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_/]*$")
+_TYPE_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*/msg/[A-Za-z][A-Za-z0-9_]*$")
 
 
 def check_parent_frame(node: str, values: dict) -> None:
     """parent_frame: a TF frame name (no leading '/', as tf2 wants), not `comet`."""
     frame = values["parent_frame"]
     if not _FRAME_RE.match(frame) or frame == "comet":
-        raise ValueError(f"parameter {node}.parent_frame: {frame!r} is refused (allowed: a "
+        raise ParameterError(f"parameter {node}.parent_frame: {frame!r} is refused (allowed: a "
                          f"TF frame name such as 'world' or 'map', without a leading '/', "
                          f"other than 'comet')")
 
@@ -360,7 +423,7 @@ def check_simulator(values: dict) -> None:
     """
     check_parent_frame("simulator", values)
     def fail(name, why):
-        raise ValueError(f"parameter simulator.{name}: {values[name]!r} {why}")
+        raise ParameterError(f"parameter simulator.{name}: {values[name]!r} {why}")
 
     if values.get("clock_mode") == "follow" and not values.get("use_sim_time", False):
         fail("clock_mode", "needs use_sim_time true (follow: the node clock is the "
@@ -370,6 +433,7 @@ def check_simulator(values: dict) -> None:
         fail("clock_mode", "needs sample_interval > 0 (paced and follow publish samples "
                            "as the clock reaches them)")
 
+    comet(values)
     try:
         gas_model(values["gas_model"])
     except ValueError as exc:
@@ -384,13 +448,13 @@ def check_simulator(values: dict) -> None:
     try:
         IntegratorSettings.from_overrides(integrator_settings(values))
     except ValueError as exc:
-        raise ValueError(f"parameters simulator.method / rtol / max_time / max_steps: "
+        raise ParameterError(f"parameters simulator.method / rtol / max_time / max_steps: "
                          f"{exc}") from None
     if values["shape"]:
         if not Path(values["shape"]).is_file():
             fail("shape", "does not exist (allowed: a mesh file, or empty for the shape sets)")
     elif not values["shape_sets"]:
-        raise ValueError("parameter simulator.shape_sets: [] is empty and no "
+        raise ParameterError("parameter simulator.shape_sets: [] is empty and no "
                          "simulator.shape is given")
     if values["shapes_directory"] and not Path(values["shapes_directory"]).is_dir():
         fail("shapes_directory", "does not exist (allowed: a folder of shape sets, or empty "
@@ -413,10 +477,20 @@ def check_statistics(values: dict) -> None:
     check_parent_frame("statistics", values)
     unknown = [t for t in values["topics"] if topics.interface_name(t) is None]
     if unknown:
-        raise ValueError(f"parameter statistics.topics: unknown topic(s) {', '.join(unknown)} "
+        raise ParameterError(f"parameter statistics.topics: unknown topic(s) {', '.join(unknown)} "
                          f"(known: {', '.join(topics.TOPICS)}, relative to the node's "
                          f"namespace, or resolved in another one)")
     if topics.TOPIC_FINAL_STATE not in [topics.interface_name(t) for t in values["topics"]]:
-        raise ValueError(f"parameter statistics.topics must include {topics.TOPIC_FINAL_STATE}")
+        raise ParameterError(f"parameter statistics.topics must include {topics.TOPIC_FINAL_STATE}")
+    hosts, types = list(values["host_topics"]), list(values["host_topic_types"])
+    if len(hosts) != len(types):
+        raise ParameterError(f"parameters statistics.host_topics / host_topic_types: {hosts!r} and "
+                         f"{types!r} must name as many topics as types")
+    for topic, type_name in zip(hosts, types):
+        if not _FRAME_RE.match(topic.lstrip("/")) or topic.endswith("/"):
+            raise ParameterError(f"parameter statistics.host_topics: {topic!r} is not a topic name")
+        if not _TYPE_RE.match(type_name):
+            raise ParameterError(f"parameter statistics.host_topic_types: {type_name!r} is refused "
+                             f"(allowed: <package>/msg/<Type>, e.g. nav_msgs/msg/Odometry)")
     if values["bag_path"] and Path(values["bag_path"]).exists():
-        raise ValueError(f"parameter statistics.bag_path: {values['bag_path']} already exists")
+        raise ParameterError(f"parameter statistics.bag_path: {values['bag_path']} already exists")

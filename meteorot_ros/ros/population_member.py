@@ -87,11 +87,6 @@ def validate(values: dict) -> None:
 
 # --- the population: meteoroid i from (seed, configuration, i) ----------------------
 
-def _comet(params):
-    from meteorot_ros.physics.comet import ENCKE
-    return ENCKE
-
-
 def campaign_config(params: dict):
     """The simulator's population as a one-configuration campaign (population.config).
 
@@ -105,7 +100,7 @@ def campaign_config(params: dict):
     from meteorot_ros.population.config import CampaignConfig, GasSpec
     return CampaignConfig(
         name="ros_simulator", seed=int(params["seed"]), per_config=int(params["count"]),
-        comet=_comet(params), density=float(params["density"]),
+        comet=parameters.comet(params), density=float(params["density"]),
         gas_models=(GasSpec(params["gas_model"]),),
         interactions=(params["interaction"],), sizes=(float(params["size"]),),
         shape_sets=tuple(params["shape_sets"]),
@@ -121,14 +116,16 @@ def member_context(params: dict):
     return worker_context(campaign_config(params), shapes)
 
 
-def integrate_member(params: dict, index: int) -> MemberResult:
-    """Integrate meteoroid `index` of the population (also in a worker process)."""
+def integrate_member(params: dict, index: int, heliocentric=None) -> MemberResult:
+    """Integrate meteoroid `index` of the population (also in a worker process);
+    `heliocentric`: the comet state a host gave (comet_state_source topic)."""
     ctx = member_context(params)
     samples = SampleTrack()
     interval = float(params["sample_interval"])
     flight = ctx.fly(ctx.configurations[0], int(params["configuration"]), int(index),
                      sample_interval=interval if interval > 0.0 else None,
-                     on_sample=samples.append if interval > 0.0 else None)
+                     on_sample=samples.append if interval > 0.0 else None,
+                     heliocentric=heliocentric)
     body = flight.body
     mesh = decimate_mesh(body.vertices, body.faces, int(params["marker_triangles"]))
     return MemberResult(index=int(index), state=flight.state, samples=samples.pack(),

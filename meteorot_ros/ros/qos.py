@@ -1,4 +1,4 @@
-"""QoS per stream, chosen once here (docs/ros-interface.md explains why).
+"""QoS per stream, chosen once here (docs/reference/ros-interface.md explains why).
 
 Topics are named as in `topics` (relative) or resolved in any namespace
 (`/a/meteorot/final_state`): `_stream` reads both.
@@ -11,7 +11,7 @@ Topics are named as in `topics` (relative) or resolved in any namespace
   writer, so it arrives after every final state of its simulator.
 - mass properties (meteorot/inertia): the same (one small message per
   meteoroid, needed to interpret the other streams).
-- trajectory (meteorot/odometry, meteorot/wrench, meteorot/marker) and
+- trajectory (meteorot/odometry, meteorot/wrench) and
   /clock: RELIABLE + VOLATILE + KEEP_LAST(depth). Telemetry: a late joiner
   does not need the past, and under overload the oldest sample goes rather
   than the integrator stalling. The simulator decimates samples to
@@ -20,6 +20,13 @@ Topics are named as in `topics` (relative) or resolved in any namespace
   5,000 msg/s), so in practice nothing is dropped (the tests count).
 - summary (meteorot/summary): RELIABLE + TRANSIENT_LOCAL + KEEP_LAST(1):
   latched, a late subscriber gets the latest summary.
+- viewers' scene (meteorot/marker, MarkerArray, `markers`): RELIABLE +
+  TRANSIENT_LOCAL + KEEP_LAST(depth): a viewer that joins late (RViz with
+  its Durability Policy set to Transient Local, as rviz/meteorot.rviz has
+  it) gets the latest scenes, each of them the nucleus and every mesh in
+  flight. A volatile subscriber matches too (and gets no history). The recorder
+  subscribes volatile, like to the trajectory, so that it matches a marker
+  publisher of either durability (a replay offers what was recorded).
 """
 
 from __future__ import annotations
@@ -52,6 +59,16 @@ def clock_qos(depth: int = TRAJECTORY_DEPTH) -> QoSProfile:
     return trajectory_qos(depth)
 
 
+def comet_state_qos() -> QoSProfile:
+    """The simulator's subscription to a host's comet state: BEST_EFFORT and
+    VOLATILE match every publisher (reliable or not, latched or not); only
+    the latest state counts. A host publishes it as it publishes odometry,
+    periodically."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                      reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
 def _stream(topic: str) -> str:
     """The interface name of a relative or resolved topic name."""
     return interface_name(topic) or topic
@@ -63,9 +80,17 @@ def summary_qos() -> QoSProfile:
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
+def marker_qos(depth: int = TRAJECTORY_DEPTH) -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(depth),
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
 def publisher_qos(topic: str, depth: int = TRAJECTORY_DEPTH) -> QoSProfile:
     """The QoS the simulator (or replay) offers on one of the streams."""
     topic = _stream(topic)
+    if topic == conv.TOPIC_MARKER:
+        return marker_qos(depth)
     if topic in (conv.TOPIC_FINAL_STATE,):
         return final_state_qos()
     if topic == conv.TOPIC_INERTIA:
@@ -95,6 +120,12 @@ def recorder_qos(topic: str) -> QoSProfile:
     nothing is lost. The history grows only as far as it is used.
     """
     topic = _stream(topic)
+    if topic == conv.TOPIC_COMET_STATE or topic not in conv.TOPIC_TYPES:
+        # a host's stream (its comet state, host_topics), reliable or not:
+        # best effort records either
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RECORDER_DEPTH,
+                          reliability=ReliabilityPolicy.BEST_EFFORT,
+                          durability=DurabilityPolicy.VOLATILE)
     durability = (DurabilityPolicy.TRANSIENT_LOCAL
                   if topic in (conv.TOPIC_FINAL_STATE, conv.TOPIC_INERTIA, conv.TOPIC_SUMMARY)
                   else DurabilityPolicy.VOLATILE)

@@ -8,7 +8,7 @@ statistics node its bag) before rclpy shuts down. `spin` is that loop,
 the whole main() of a node process (`simulator_node`, `statistics_node`);
 `meteorot run --composed` and `meteorot replay` use the same pieces.
 `autostart` takes a managed (lifecycle) node through configure and activate
-when its `autostart` parameter is true (docs/ros-interface.md,
+when its `autostart` parameter is true (docs/reference/ros-interface.md,
 "Co-simulation"); `node_main(..., start=autostart)` does so at start-up.
 
 rclpy is imported inside the functions, so that `start_worker` and

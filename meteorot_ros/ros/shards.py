@@ -22,6 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from meteorot_ros.ros import topics
+from meteorot_ros.ros.parameters import ParameterError
 
 
 @dataclass(frozen=True)
@@ -50,13 +51,13 @@ class NodePlan:
 def check_shards(count: int, shards: int) -> None:
     """ValueError (one line) unless `count` meteoroids split over `shards` simulators."""
     if isinstance(shards, bool) or not isinstance(shards, int) or shards < 1:
-        raise ValueError(f"shards must be an integer >= 1 (one simulator per shard), "
+        raise ParameterError(f"shards must be an integer >= 1 (one simulator per shard), "
                          f"got {shards!r}")
     if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-        raise ValueError(f"count must be an integer >= 1 (meteoroids in the population), "
+        raise ParameterError(f"count must be an integer >= 1 (meteoroids in the population), "
                          f"got {count!r}")
     if shards > count:
-        raise ValueError(f"shards {shards} > count {count}: {shards - count} simulator(s) "
+        raise ParameterError(f"shards {shards} > count {count}: {shards - count} simulator(s) "
                          f"would have no meteoroid to integrate (use at most {count} "
                          f"shards, or more meteoroids)")
 

@@ -1,4 +1,4 @@
-"""The simulation-time epoch of every stamp, ROS-free (docs/ros-interface.md).
+"""The simulation-time epoch of every stamp, ROS-free (docs/reference/ros-interface.md).
 
 ROS reads a stamp of exactly 0 as "unset" (tf2, RViz and message_filters
 drop or warn about it), so simulation time does not start at 0: the first

@@ -1,4 +1,4 @@
-"""The `simulator` node: a managed meteoroid emitter (docs/ros-interface.md).
+"""The `simulator` node: a managed meteoroid emitter (docs/reference/ros-interface.md).
 
 A lifecycle node. configure checks every parameter with the one
 specification (`ros/parameters.py`), loads the shapes and starts the
@@ -56,7 +56,7 @@ PARAMETERS = parameters.declarations(NODE_NAME)
 
 
 class SimulatorNode(SimulatorStreams, LifecycleNode):
-    """The managed `simulator` node (docs/ros-interface.md, "Co-simulation")."""
+    """The managed `simulator` node (docs/reference/ros-interface.md, "Co-simulation")."""
 
     def __init__(self, *, node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, **kwargs)
@@ -80,6 +80,7 @@ class SimulatorNode(SimulatorStreams, LifecycleNode):
         self._idle.set()
         self._stop = threading.Event()
         self._loop = self.feed = None
+        self.comet_input = None                 # a host's comet state (comet_state_source topic)
         self._lock = threading.RLock()
         self._returned = deque()                # withdrawn results, released first
         self._forced = deque()                  # release_one: the clock's now at the call
@@ -131,8 +132,13 @@ class SimulatorNode(SimulatorStreams, LifecycleNode):
         # the integrator processes are started and warm (the first meteoroid is
         # integrated) before configure returns, so that an activated clock does
         # not begin with the processes' start-up as lateness
-        self.feed = IntegratorFeed(values, self._stop)
-        self.feed.wait_ready(timeout=600.0)
+        heliocentric = None
+        if self.comet_input is not None:        # each integration waits for a comet state
+            stop, comet_input = self._stop, self.comet_input
+            heliocentric = lambda: comet_input.wait_for_state(stop)  # noqa: E731
+        self.feed = IntegratorFeed(values, self._stop, heliocentric)
+        if self.comet_input is None or self.comet_input.latest is not None:
+            self.feed.wait_ready(timeout=600.0)
         self.lifecycle_state = "inactive"
         self.get_logger().info(
             f"configured: {values['gas_model']}, {values['interaction']}, "
@@ -144,8 +150,7 @@ class SimulatorNode(SimulatorStreams, LifecycleNode):
         topics = [conv.TOPIC_FINAL_STATE, conv.TOPIC_INERTIA]
         if values["sample_interval"] > 0.0:
             topics += [conv.TOPIC_ODOMETRY, conv.TOPIC_WRENCH, conv.TOPIC_SWARM]
-            if values["marker_every"] > 0:
-                topics.append(conv.TOPIC_MARKER)
+            topics += self._open_markers(values)
         if values["publish_clock"] and values["clock_mode"] != "follow":
             topics.append(conv.TOPIC_CLOCK)
         self.pubs = {topic: self.create_publisher(conv.TOPIC_TYPES[topic], topic,
@@ -153,6 +158,9 @@ class SimulatorNode(SimulatorStreams, LifecycleNode):
                      for topic in topics}
         self.published = {topic: 0 for topic in topics}
         self.tf_pubs = self._tf_publishers(values) if values["sample_interval"] > 0.0 else {}
+        if values["comet_state_source"] == "topic":
+            from meteorot_ros.ros.comet_state import CometStateInput
+            self.comet_input = CometStateInput(self, on_state=self._comet_frame_at)
         self.diagnostics_pub = self.create_publisher(
             conv.DiagnosticArray, conv.TOPIC_DIAGNOSTICS,
             qos_mod.publisher_qos(conv.TOPIC_DIAGNOSTICS))
@@ -176,6 +184,9 @@ class SimulatorNode(SimulatorStreams, LifecycleNode):
         if getattr(self, "diagnostics_pub", None) is not None:
             self.destroy_publisher(self.diagnostics_pub)
             self.diagnostics_pub = None
+        if self.comet_input is not None:
+            self.comet_input.destroy()
+            self.comet_input = None
         self._meteorot_timers, self._meteorot_services, self.pubs, self.tf_pubs = [], [], {}, {}
 
     def on_activate(self, state):
@@ -230,9 +241,25 @@ class SimulatorNode(SimulatorStreams, LifecycleNode):
                     TFMessage, conv.TOPIC_TF, qos_mod.profile_from_dict(TF_QOS)),
                 conv.TOPIC_TF_STATIC: self.create_publisher(
                     TFMessage, conv.TOPIC_TF_STATIC, qos_mod.profile_from_dict(TF_STATIC_QOS))}
-        pubs[conv.TOPIC_TF_STATIC].publish(conv.tf_message(
-            [conv.static_transform(values["parent_frame"], SIM_EPOCH_NS)]))
+        if values["publish_comet_frame"] and values["comet_state_source"] == "orbit":
+            pubs[conv.TOPIC_TF_STATIC].publish(conv.tf_message(
+                [conv.static_transform(values["parent_frame"], SIM_EPOCH_NS)]))
         return pubs
+
+    def _comet_frame_at(self, msg) -> None:
+        """/tf `<the state's frame> -> comet` at a host's comet state (live, where
+        tf2_msgs exists, unless publish_comet_frame is false)."""
+        if conv.TOPIC_TF in self.tf_pubs and self.params["publish_comet_frame"]:
+            p = msg.pose.pose.position
+            self.tf_pubs[conv.TOPIC_TF].publish(conv.tf_message([conv.Transform(
+                conv.stamp_to_ns(msg.header.stamp), msg.header.frame_id, conv.COMET_FRAME,
+                (p.x, p.y, p.z), (0.0, 0.0, 0.0, 1.0))]))
+
+    def diagnostics(self) -> dict:
+        values = super().diagnostics()
+        if self.comet_input is not None:
+            values.update(self.comet_input.diagnostics())
+        return values
 
     def _on_set_parameters(self, params):
         for p in params:
@@ -336,6 +363,8 @@ class SimulatorNode(SimulatorStreams, LifecycleNode):
             else:
                 return horizon
             result = self._next_result()
+            if result is None and self.comet_input is not None:
+                self.comet_input.hold(at if at is not None else schedule.next_release_ns(now))
             if result is None:                  # the integrators are behind the clock
                 return min(horizon, (at if at is not None else schedule.next_release_ns(now)) - 1)
             was_returned = bool(self._returned)

@@ -3,10 +3,11 @@
 `SimulatorStreams` is the publishing half of `SimulatorNode` (its
 `pubs`, `published`, `params`, `limiter` and `clock` are the node's): one
 meteoroid's release (InertiaStamped), each sample (Odometry, /tf,
-WrenchStamped, a Marker every marker_every), each tick's swarm, its end
-(Marker DELETE, final state), the population_complete marker, and the
-/diagnostics report. `RateLimiter` caps the trajectory messages per wall
-second (max_publish_rate).
+WrenchStamped), each tick's swarm, its end (final state), the viewers'
+scene (a MarkerArray on meteorot/marker, `markers.MarkerScene`: the nucleus,
+each mesh from its flight's first sample to its end), the population_complete
+marker, and the /diagnostics report. `RateLimiter` caps the trajectory
+messages per wall second (max_publish_rate).
 """
 
 from __future__ import annotations
@@ -19,9 +20,11 @@ import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 
 from meteorot_ros.ros import conversions as conv
+from meteorot_ros.ros import parameters
 from meteorot_ros.ros import qos as qos_mod
 from meteorot_ros.ros import swarm
 from meteorot_ros.ros.emitter import NO_TICK
+from meteorot_ros.ros.markers import MarkerScene
 from meteorot_ros.ros.population_member import MemberBody, MemberResult
 from meteorot_ros.ros.sim_time import SIM_EPOCH_NS
 
@@ -53,6 +56,24 @@ class RateLimiter:
 
 class SimulatorStreams:
     """The publishing methods of SimulatorNode (a mixin of the node)."""
+
+    marker_scene = None                 # MarkerScene while the marker stream is open
+
+    def _open_markers(self, values) -> list:
+        """The marker topic to open ([] with `markers` false); a fresh scene."""
+        if not values["markers"]:
+            self.marker_scene = None
+            return []
+        self.marker_scene = MarkerScene(parameters.comet(values).radius,
+                                        float(values["mesh_display_scale"]))
+        return [conv.TOPIC_MARKER]
+
+    def _publish_scene(self, stamp_ns: int, stop) -> None:
+        """The viewers' scene, where it changed (or was never sent)."""
+        scene = self.marker_scene
+        if scene is not None and conv.TOPIC_MARKER in self.pubs and scene.pending():
+            self.limiter.take(1, stop)
+            self._publish(conv.TOPIC_MARKER, scene.array(stamp_ns))
 
     def _publish(self, topic, msg, stop=None):
         """Publish; on a KEEP_ALL stream whose history is full, wait and retry.
@@ -100,17 +121,14 @@ class SimulatorStreams:
 
     def _publish_sample(self, flight, k: int, stamp_ns: int, clock: bool, stop,
                         tick=None) -> tuple:
-        """Odometry, /tf, wrench (and a Marker every marker_every) of sample k;
-        returns its swarm row."""
+        """Odometry, /tf and wrench of sample k (the first one also puts the
+        meteoroid's mesh into the viewers' scene); returns its swarm row."""
         result, mid = flight.result, flight.meteoroid_id
         sample = result.samples[k]
-        marker_every = int(self.params["marker_every"])
-        with_marker = conv.TOPIC_MARKER in self.pubs and marker_every > 0 \
-            and k % marker_every == 0
         if flight.release is None:
             flight.release = conv.release_quaternion(result.state)
         release = flight.release
-        self.limiter.take(2 + int(clock) + int(with_marker), stop)
+        self.limiter.take(2 + int(clock), stop)
         stamp = conv.stamp_from_ns(stamp_ns)
         if clock:
             self._publish(conv.TOPIC_CLOCK, conv.Clock(clock=stamp))
@@ -123,23 +141,16 @@ class SimulatorStreams:
         wrench = conv.sample_to_wrench(sample, mid, 0.0)
         wrench.header.stamp = stamp
         self._publish(conv.TOPIC_WRENCH, wrench)
-        if with_marker:
-            pose = conv.published_pose(sample.position, sample.attitude, release)
-            marker = conv.body_to_marker(MemberBody(result), mid, stamp_ns * 1e-9, *pose,
-                                         mesh=result.mesh)
-            marker.header.stamp = stamp
-            self._publish(conv.TOPIC_MARKER, marker)
+        if k == 0 and self.marker_scene is not None and conv.TOPIC_MARKER in self.pubs:
+            self.marker_scene.add(mid, result.mesh, stamp_ns)
             flight.marked = True
         offset = (int(flight.stamps[k]) - tick) * 1e-9 if tick is not None else 0.0
         return swarm.swarm_row(odometry, sample, offset)
 
     def _publish_end(self, flight, stamp_ns: int, clock_now: bool, stop) -> None:
         state = flight.result.state
-        if flight.marked:                       # it has left the domain: take its marker away
-            self.limiter.take(1, stop)
-            msg = conv.marker_delete(flight.meteoroid_id, stamp_ns * 1e-9)
-            msg.header.stamp = conv.stamp_from_ns(stamp_ns)
-            self._publish(conv.TOPIC_MARKER, msg)
+        if flight.marked and self.marker_scene is not None:   # it has left the domain
+            self.marker_scene.end(flight.meteoroid_id, stamp_ns)
         if clock_now:
             self._publish(conv.TOPIC_CLOCK, conv.Clock(clock=conv.stamp_from_ns(stamp_ns)))
         msg = conv.final_state_to_msg(state, stamp_ns * 1e-9)
@@ -196,6 +207,7 @@ class SimulatorStreams:
                 f"meteoroid {state.meteoroid_id}: {state.outcome}, "
                 f"f = {state.spin_frequency:.4g} Hz, v = {state.ejection_velocity:.4g} m/s "
                 f"[{done + 1}/{count or 'no end'}]")
+        self._publish_scene(published, stop)    # after the group's samples and ends
         if now is not None and samples:
             self.lateness_max_ns = max(self.lateness_max_ns, now - stamp)
             if stamp + self.clock.late_after_ns() < now:

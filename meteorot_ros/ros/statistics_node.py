@@ -6,13 +6,17 @@ writes each message unchanged into a rosbag2-layout MCAP bag
 `conversions`, keeps them per configuration and publishes the population
 statistics (`meteorot_ros.population.summaries`) on /meteorot/summary as results
 arrive, plus a final one when the population is complete. Its own summaries
-are written into the bag too, and so is TF: every Odometry it records becomes
-a /tf message (comet -> meteoroid_<id>, the Odometry's pose and stamp), and
-the bag starts with one latched /tf_static (`parent_frame` -> comet), as
-tf2_msgs/TFMessage CDR written by `bags.transforms` (tf2_msgs itself is not
-needed).
+are written into the bag too, and so is TF (`bag_recording`): every Odometry
+it records becomes a /tf message (comet -> meteoroid_<id>, the Odometry's
+pose and stamp), and the bag starts with one latched /tf_static
+(`parent_frame` -> comet) unless it records a host's comet state, whose
+frame -> comet each state gives; as tf2_msgs/TFMessage CDR written by
+`bags.transforms` (tf2_msgs itself is not needed). A host's own streams
+(`host_topics`) are recorded as they arrive. Each subscription takes the
+messages queued behind the first in one executor turn
+(`draining_subscription`): what lets it record thousands a second.
 
-Lifecycle (docs/ros-interface.md, "Co-simulation"; `rclpy.lifecycle`, with
+Lifecycle (docs/reference/ros-interface.md, "Co-simulation"; `rclpy.lifecycle`, with
 the standard statistics/change_state, get_state, get_available_transitions
 services):
 - construction only declares the parameters (a kind or range that rclpy
@@ -66,7 +70,10 @@ from meteorot_ros.ros import conversions as conv
 from meteorot_ros.ros import parameters
 from meteorot_ros.ros import qos as qos_mod
 from meteorot_ros.ros import runtime
+from meteorot_ros.ros.bag_recording import (BagRecording, comet_frame_tf, host_topic_types,
+                                            odometry_tf_message)
 from meteorot_ros.ros.cdr_stamp import cdr_stamp_ns, leading_stamp_ns
+from meteorot_ros.ros.draining_subscription import create_draining_subscription
 
 NODE_NAME = "statistics"
 
@@ -79,7 +86,7 @@ PARAMETERS = parameters.declarations(NODE_NAME)
 # to the change_state request) before it ends
 FINALIZED_LINGER = 1.0
 
-class StatisticsNode(LifecycleNode):
+class StatisticsNode(LifecycleNode, BagRecording):
     def __init__(self, *, node_name: str = NODE_NAME, **kwargs):
         super().__init__(node_name, **kwargs)
         runtime.refuse_invalid_transitions(self)
@@ -95,6 +102,8 @@ class StatisticsNode(LifecycleNode):
         self.summary_topic = self.resolve_topic_name(conv.TOPIC_SUMMARY)
         self._writer = None
         self._stamped = {}              # resolved topic -> whether its CDR starts with a stamp
+        self._types = {}                # resolved host topic -> its message class
+        self._comet_frame_from_state = False
         self._reset()
         self.closed = False
 
@@ -176,6 +185,16 @@ class StatisticsNode(LifecycleNode):
             resolved = self.resolve_topic_name(topic)
             self.counts[resolved] = 0
             self._stamped[resolved] = leading_stamp_ns(conv.topic_type(topic))
+        # a host's comet state gives the bag's comet frame (else parent_frame -> comet)
+        self._comet_frame_from_state = conv.TOPIC_COMET_STATE in [
+            conv.interface_name(t) for t in values["topics"]]
+        self._types = {}
+        for topic, msg_class in host_topic_types(values["host_topics"],
+                                                    values["host_topic_types"]).items():
+            resolved = self.resolve_topic_name(topic)
+            self.counts[resolved] = 0
+            self._types[resolved] = msg_class
+            self._stamped[resolved] = leading_stamp_ns(msg_class)
         # the completion / summary timer runs on the steady clock: with
         # use_sim_time the node clock follows /clock, which stops with the last
         # simulator message, and a timer on it would never fire again
@@ -201,11 +220,13 @@ class StatisticsNode(LifecycleNode):
         """The subscriptions, at the first activate: a simulator that waits for
         its subscribers (wait_for_subscribers) does not start before the
         recorder records, so nothing is dropped between configure and activate."""
-        for topic in self.params["topics"]:
+        topics = [*self.params["topics"],
+                  *self.params["host_topics"]]
+        for topic in topics:
             resolved = self.resolve_topic_name(topic)
-            self._subs.append(self.create_subscription(
-                conv.topic_type(topic), topic, self._make_callback(resolved),
-                qos_mod.recorder_qos(topic), raw=True))
+            self._subs.append(create_draining_subscription(
+                self, self._message_type(resolved), topic, self._make_callback(resolved),
+                qos_mod.recorder_qos(resolved), raw=True))
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         with self._lock:
@@ -243,79 +264,6 @@ class StatisticsNode(LifecycleNode):
             self._release()
         return TransitionCallbackReturn.SUCCESS
 
-    # --- recording -------------------------------------------------------------
-
-    def _add_bag_topic(self, topic: str):
-        from meteorot_ros.bags import message_definitions
-        msgtype = conv.type_name(conv.topic_type(topic))
-        profiles = []
-        type_hash = ""
-        for info in self.get_publishers_info_by_topic(topic):
-            profiles.append(info.qos_profile)
-            type_hash = type_hash or str(getattr(info, "topic_type_hash", "") or "")
-        if topic == self.summary_topic or not profiles:
-            profiles = profiles or [qos_mod.publisher_qos(topic)]
-        if not type_hash.startswith("RIHS01_"):
-            type_hash = message_definitions.type_hash(msgtype)
-        from meteorot_ros.bags.qos import qos_profiles_yaml
-        self._writer.add_topic(topic, msgtype, qos_profiles_yaml(profiles), type_hash)
-        self._bag_topics.add(topic)
-
-    def _record(self, topic: str, data: bytes, log_ns: int, publish_ns: int):
-        if self._writer is None or self.closed:
-            return
-        from meteorot_ros.bags.errors import BagWriteError
-        try:
-            if topic not in self._bag_topics:
-                self._add_bag_topic(topic)
-            self._writer.write(topic, data, log_ns, publish_ns)
-        except BagWriteError as exc:
-            self._recording_failed(exc)
-
-    def _record_tf(self, odometry_cdr: bytes, log_ns: int, publish_ns: int):
-        """The bag's /tf from a recorded Odometry (and /tf_static before the first)."""
-        if self._writer is None or self.closed:
-            return
-        from meteorot_ros.bags.errors import BagWriteError
-        from meteorot_ros.bags.qos import qos_profiles_yaml
-        from meteorot_ros.bags.transforms import (TF_MESSAGE, TF_QOS, TF_STATIC_QOS,
-                                                  encode_tf_message)
-        from meteorot_ros.ros.sim_time import SIM_EPOCH_NS
-        odometry = deserialize_message(odometry_cdr, conv.Odometry)
-        try:
-            if conv.TOPIC_TF not in self._bag_topics:
-                self._writer.add_topic(conv.TOPIC_TF_STATIC, TF_MESSAGE,
-                                       qos_profiles_yaml([TF_STATIC_QOS]))
-                static = conv.static_transform(self.params["parent_frame"], SIM_EPOCH_NS)
-                self._writer.write(conv.TOPIC_TF_STATIC, encode_tf_message([static]),
-                                   log_ns, publish_ns)
-                self._writer.add_topic(conv.TOPIC_TF, TF_MESSAGE, qos_profiles_yaml([TF_QOS]))
-                self._bag_topics.update((conv.TOPIC_TF, conv.TOPIC_TF_STATIC))
-            self._writer.write(conv.TOPIC_TF, encode_tf_message(
-                [conv.odometry_transform(odometry)]), log_ns, publish_ns)
-        except BagWriteError as exc:
-            self._recording_failed(exc)
-
-    def _recording_failed(self, exc):
-        """A write failed (a full disk): the writer has closed its file; stop
-        recording, say so in one line; the node then stops (status 1)."""
-        self.write_error = exc
-        self.closed = True
-        self.get_logger().error(str(exc))
-
-    def _sim_log_time(self, topic: str, stamp_ns: int | None, *, clock: bool = True) -> int:
-        """The log time of a message on `topic` in simulation time: the node
-        clock (clock=False: the stamp alone), but at least the message's own
-        stamp, never 0, and not before the last one of the topic. (Call with
-        the lock held.)"""
-        now = self.get_clock().now().nanoseconds if clock or not stamp_ns else 0
-        log_ns = max(now, stamp_ns or 0, self._last_log.get(topic, 0))
-        if log_ns <= 0:
-            # no /clock yet and nothing stamped: the latest sim time seen anywhere
-            log_ns = max(self._last_log.values(), default=0) or time.time_ns()
-        self._last_log[topic] = log_ns
-        return log_ns
-
     def _drop_inactive(self, topic: str):
         self.dropped_inactive += 1
         if not self._drop_logged:
@@ -328,6 +276,7 @@ class StatisticsNode(LifecycleNode):
         is_clock = conv.interface_name(topic) == conv.TOPIC_CLOCK
         is_odometry = conv.interface_name(topic) == conv.TOPIC_ODOMETRY
         is_final_state = conv.interface_name(topic) == conv.TOPIC_FINAL_STATE
+        is_comet_state = conv.interface_name(topic) == conv.TOPIC_COMET_STATE
 
         # two required arguments: rclpy then hands over the MessageInfo
         # (source and reception timestamps) with the CDR bytes
@@ -351,7 +300,9 @@ class StatisticsNode(LifecycleNode):
                     log_ns, publish_ns = log_ns or now, publish_ns or now
                 self._record(topic, bytes(data), log_ns, publish_ns)
                 if is_odometry:
-                    self._record_tf(data, log_ns, publish_ns)
+                    self._record_tf(odometry_tf_message, data, log_ns, publish_ns)
+                elif is_comet_state:
+                    self._record_tf(comet_frame_tf, data, log_ns, publish_ns)
                 self.counts[topic] = self.counts.get(topic, 0) + 1
                 if is_final_state:
                     self._on_final_state(deserialize_message(data, conv.DiagnosticArray))

@@ -1,4 +1,4 @@
-"""The names of the ROS interface's topics (docs/ros-interface.md), ROS-free.
+"""The names of the ROS interface's topics (docs/reference/ros-interface.md), ROS-free.
 
 The meteorot streams have *relative* names (`meteorot/final_state`, ...):
 a node resolves them under its own namespace, so a run in namespace /a
@@ -26,10 +26,12 @@ TOPIC_SUMMARY = "meteorot/summary"
 TOPIC_CLOCK = "/clock"
 TOPIC_SWARM = "meteorot/swarm"          # every meteoroid in flight, one message per tick
 TOPIC_DIAGNOSTICS = "/diagnostics"      # the simulator's health (diagnostic_msgs convention)
+# the comet's heliocentric state, published by a host (comet_state_source: topic)
+TOPIC_COMET_STATE = "meteorot/comet_state"
 
 # every topic of the interface
 TOPICS = (TOPIC_FINAL_STATE, TOPIC_ODOMETRY, TOPIC_WRENCH, TOPIC_INERTIA, TOPIC_MARKER,
-          TOPIC_CLOCK, TOPIC_SUMMARY, TOPIC_SWARM, TOPIC_DIAGNOSTICS)
+          TOPIC_CLOCK, TOPIC_SUMMARY, TOPIC_SWARM, TOPIC_DIAGNOSTICS, TOPIC_COMET_STATE)
 # the simulator's streams, which the statistics node records
 SIMULATOR_TOPICS = (TOPIC_FINAL_STATE, TOPIC_INERTIA, TOPIC_ODOMETRY, TOPIC_WRENCH,
                     TOPIC_MARKER, TOPIC_CLOCK)
@@ -75,14 +77,6 @@ def interface_name(resolved: str) -> str | None:
     if resolved.endswith(TOPIC_CLOCK):
         return TOPIC_CLOCK
     return None
-
-
-def namespace_of(resolved: str) -> str:
-    """The namespace a resolved interface topic was published in (`/` for the root)."""
-    name = interface_name(resolved)
-    if name is None:
-        return "/"
-    return resolved[:-len(name.lstrip("/"))].rstrip("/") or "/"
 
 
 # TF: absolute, as tf2 has them (every TF listener reads /tf and /tf_static);

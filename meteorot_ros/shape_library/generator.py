@@ -57,7 +57,7 @@ GRAVEL_FREQUENCY = 18          # geodesic sphere: 20 f^2 facets (6,480)
 CLAY_FREQUENCY = 20            # 8,000 facets
 IRREGULARITY_MAX = 3.0
 # The library's overall irregularity, the one number calibrated on the paper
-# (on its M2002-050 diffuse row only; README, "Shape library"). Two knobs:
+# (on its M2002-050 diffuse row only; docs/reference/shape_library.md). Two knobs:
 # LIBRARY_IRREGULARITY scales every departure from the rounded core (fragment
 # cut depths, chips and roughness; gravel core spread, flat spots, bumps and
 # chips; clay core spread, bumps, pits and cracks), and WINDMILL_LEVEL scales

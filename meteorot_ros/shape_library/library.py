@@ -14,14 +14,14 @@ W best match the same 12 quantiles of the pooled candidate distribution
 (an assignment of quantiles to slots that minimises the total |log W -
 log target|, then in each slot the nearest candidate). The sets then have
 nearly the same distribution of W by construction, and whether that makes
-them spin alike is measured by the study, not assumed (README, "Shape
-library"). The selection uses W without self-shadowing (pure numpy facet
-sums, no ray casting, so the choice is reproducible bit for bit on any
+them spin alike is measured by the study, not assumed
+(docs/reference/shape_library.md). The selection uses W without
+self-shadowing (pure numpy facet sums, no ray casting, so the choice is reproducible bit for bit on any
 machine); the manifest reports W with and without it.
 
-W alone leaves gravel spinning slower than the other sets (README, "Shape
-library"; docs/shape_selection_experiment.md), so the sets in `RUN_MATCHED`
-are chosen a second way: from `RUN_MATCHED[set]` candidates per slot, on the
+W alone leaves gravel spinning slower than the other sets
+(docs/reference/shape_library.md, docs/studies/shape_selection_experiment.md),
+so the sets in `RUN_MATCHED` are chosen a second way: from `RUN_MATCHED[set]` candidates per slot, on the
 four shadowed standard runs (standard_spin.STANDARD_RUNS) that
 `meteorot shapes measure` recorded in shapes/candidate_runs.jsonl, matched
 run by run to the W-chosen shapes of the other sets (`select_matching_runs`);
@@ -64,7 +64,7 @@ def selection_windmill(shape: generator.GeneratedShape) -> float:
 def shape_standard_spin(shape: generator.GeneratedShape) -> float:
     """The standard spin frequency S [Hz] of a generated shape (standard_spin.py),
     recorded per kept shape: a measured predictor of its spin, not (yet) the
-    selection's measure (README, "Shape library")."""
+    selection's measure (docs/reference/shape_library.md)."""
     body = body_from_mesh(shape.trimesh(), 1.0, name=shape.name, shape_set=shape.shape_set)
     return standard_spin(body)
 

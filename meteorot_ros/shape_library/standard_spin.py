@@ -19,7 +19,7 @@ the 36 shapes' pooled median f / f_cfg with Spearman 0.79 (diffuse) and
 0.70 (specular), against 0.55 and 0.54 for W; R^2 of the logs 0.77 at
 10 cm and 0.63 at 1 cm.
 Selecting the library on S instead of W was tried and measured worse
-(docs/shape_selection_experiment.md: the S-selected sets agree at 10 cm
+(docs/studies/shape_selection_experiment.md: the S-selected sets agree at 10 cm
 diffuse, the standard run's own conditions, and drift apart under specular
 reflection and at 1 cm), so S is recorded for every shape in the manifest
 and on the contact sheet, not selected on.

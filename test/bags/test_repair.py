@@ -1,7 +1,7 @@
 """meteorot_ros.bags.repair: a truncated bag made readable by every tool."""
 
 import pytest
-from rosbags.highlevel import AnyReader
+from rosbags.highlevel import AnyReader, AnyReaderError
 
 from bag_samples import TOPICS, assert_same, chunk_ends
 from meteorot_ros.bags.metadata import read_metadata
@@ -17,8 +17,9 @@ def test_repair_makes_a_truncated_bag_readable_by_every_tool(complete_bag, plan,
     folder.mkdir()
     (folder / "dead_0.mcap").write_bytes(data[:cut])
     expected = [p for p in plan if p[2] <= last]
-    with pytest.raises(Exception):
-        with AnyReader([folder / "dead_0.mcap"]):      # no footer: rosbags gives up
+    # no footer: rosbags refuses the file for its missing end magic, nothing else
+    with pytest.raises(AnyReaderError, match="end magic is invalid"):
+        with AnyReader([folder / "dead_0.mcap"]):
             pass
     info = repair_bag(folder)
     assert info.complete and info.message_count == len(expected) and info.lost_bytes > 0

@@ -1,40 +1,89 @@
 """`meteorot bench` and the benchmark module it runs.
 
 A benchmark is measured with the benchmark, never timed in a test; what is
-tested here is that it measures what it says: every ratio is the quotient
-of the figures it prints, costs are positive, the ejections really happened,
-the table errors are the ones the README documents, and bad options are
+tested here is that it measures what it says: each median is the median of
+the costs of the ejections it reports (as its progress callback saw them),
+those ejections are the real ones (flown again, they take the same steps to
+the same outcomes), the printed ratios are the quotients of the printed
+figures, the table errors are the ones the docs give, and bad options are
 refused before anything runs.
 """
 
 import functools
 import json
+import re
+import statistics
 
+import numpy as np
 import pytest
 
 from meteorot_ros import benchmark, cli
 
 
 @pytest.fixture(scope="module")
-def small_result():
-    return benchmark.run_benchmark(count=2, sizes=(0.1,), distances=(1.0,), library_shapes=0)
+def measured():
+    """(result, [(size, r_au, seed, cost)] as the progress callback saw them)."""
+    seen = []
+    result = benchmark.run_benchmark(count=2, sizes=(0.1,), distances=(1.0,), library_shapes=0,
+                                     progress=lambda *costs: seen.append(costs))
+    return result, seen
 
 
-def test_ratios_are_quotients_of_the_measured_figures(small_result):
-    result = small_result
-    assert result["baseline_rhs_1e6_s"] > 0 and result["kernel_rhs_1e6_s"] > 0
+@pytest.fixture(scope="module")
+def small_result(measured):
+    return measured[0]
+
+
+def test_each_median_is_that_of_the_ejections_it_reports(measured):
+    result, seen = measured
     (row,) = result["ejections"]
-    assert (row["size"], row["r_au"], row["count"]) == (0.1, 1.0, 2)
-    assert row["median_core_s"] > 0
-    assert row["ejections_per_core_s"] == pytest.approx(1.0 / row["median_core_s"])
-    assert row["median_over_baseline"] == pytest.approx(
-        row["median_core_s"] / result["baseline_rhs_1e6_s"])
-    assert row["outcomes"] == {"ejected": 2}
-    assert row["median_steps"] > 100
-    evaluation = result["evaluation"]
-    assert evaluation["direct_over_table"] == pytest.approx(
-        evaluation["direct_sum_s"] / evaluation["table_compiled_s"])
-    assert evaluation["direct_over_table"] > 10      # the table is the point of it
+    costs = [cost for size, r_au, _, cost in seen if (size, r_au) == (0.1, 1.0)]
+    assert [seed for *_, seed, _ in seen] == [0, 1] and all(c > 0 for c in costs)
+    assert (row["size"], row["r_au"], row["count"]) == (0.1, 1.0, len(costs))
+    assert row["median_core_s"] == statistics.median(costs)
+
+
+def test_the_ejections_are_the_real_ones(small_result):
+    """The same flights, flown here without the benchmark, take the steps and
+    reach the outcomes the benchmark reports."""
+    from meteorot_ros.physics.body import body_from_mesh
+    from meteorot_ros.physics.comet import ENCKE
+    from meteorot_ros.physics.drag import DirectionTable
+    from meteorot_ros.physics.ejection import Release, eject, random_attitude
+    from meteorot_ros.physics.gas import gas_model
+    from meteorot_ros.shape_library.reference_bodies import perturbed_icosphere_mesh
+    mesh = perturbed_icosphere_mesh()
+    table = DirectionTable.for_body(body_from_mesh(mesh, 0.01), shadowing=True)
+    body = body_from_mesh(mesh, 0.1, name="perturbed_icosphere")
+    states = [eject(body, ENCKE, gas_model("M2002-050"), "diffuse", Release(1.0),
+                    random_attitude(np.random.default_rng(seed)), table=table)
+              for seed in range(2)]
+    (row,) = small_result["ejections"]
+    assert row["median_steps"] == statistics.median(s.steps for s in states) > 100
+    assert row["outcomes"] == {"ejected": 2} == {
+        o: [s.outcome for s in states].count(o) for o in {s.outcome for s in states}}
+
+
+def _printed_numbers(line: str) -> list[float]:
+    return [float(x) for x in re.findall(r"-?\d+(?:\.\d+)?(?:e[-+]?\d+)?", line)]
+
+
+def test_the_printed_ratios_are_quotients_of_the_printed_figures(small_result):
+    text = benchmark.format_benchmark(small_result).splitlines()
+    baseline = float(re.search(r"evaluations \(.*?\) = ([\d.]+) core-s", text[1]).group(1))
+    (row_line,) = [line for line in text if line.lstrip().startswith("0.1 ")]
+    size, r_au, median, per_core_s, over_baseline, steps = _printed_numbers(row_line)
+    assert (size, r_au) == (0.1, 1.0) and median > 0 and steps > 100
+    # each quotient to the precision its operands are printed with (0.0005)
+    assert over_baseline == pytest.approx(median / baseline, abs=0.01 + 0.0005 * (
+        1 / baseline + median / baseline ** 2))
+    assert per_core_s == pytest.approx(1 / median, abs=0.01 + 0.0005 / median ** 2)
+    evaluation = re.search(r"direct sum ([\d.]+) us, table \(compiled\) (\d+) ns.*"
+                           r"direct/table = (\d+)x", text[4])
+    direct_us, table_ns, ratio = (float(g) for g in evaluation.groups())
+    assert ratio == pytest.approx(1000 * direct_us / table_ns,
+                                  rel=0.05 / direct_us + 0.5 / table_ns, abs=0.5)
+    assert ratio > 10                                    # the table is the point of it
 
 
 def test_table_errors_are_the_documented_ones(small_result):

@@ -25,6 +25,7 @@ CANDIDATES = [
     "visualization_msgs", "diagnostic_msgs", "rosgraph_msgs", "rcl_interfaces",
     "ament_index_python", "launch", "launch_ros", "tf2_msgs", "rosbag2", "ros2bag",
     "launch_testing", "launch_testing_ros", "sensor_msgs", "std_srvs", "lifecycle_msgs",
+    "ros2launch", "rviz2",
     # Python dependencies (setup.py install_requires and the test extra)
     "python3-numpy", "python3-scipy", "python3-numba", "python3-numba-pip",
     "python3-trimesh", "python3-trimesh-pip", "python3-embreex", "python3-embreex-pip",

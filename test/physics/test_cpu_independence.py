@@ -4,16 +4,20 @@ OpenBLAS picks its kernels for the CPU at run time; OPENBLAS_CORETYPE makes
 it use another CPU's. Two subprocesses that differ only in that setting must
 give the same bits for everything from a mesh and a seed to a final state:
 release attitudes, a shipped shape's principal frame and inertia, a direction
-table, and one full ejection. A control computed the usual numpy way
-(np.linalg.norm, eigh, @) shows that the two kernels really do differ on
-this machine; where they do not (another BLAS, another CPU family), there
-is nothing to compare and the test says so.
+table, and one full ejection. Each subprocess reports the OpenBLAS core it
+runs on (read from the library itself), so the test knows that the two ran
+different kernels; a control computed the usual numpy way (np.linalg.norm,
+eigh, a matrix product through BLAS) must then differ, which shows that the
+comparison can see a kernel's bits. The test is skipped only where its
+premise cannot hold: numpy without OpenBLAS, or a CPU that cannot run the
+Haswell (AVX2) kernel; there it names what is missing.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import platform
 import subprocess
 import sys
 from pathlib import Path
@@ -36,18 +40,35 @@ from meteorot_ros.shape_library.standard_spin import standard_attitudes
 def h(a):
     return hashlib.sha256(np.ascontiguousarray(a, dtype=float).tobytes()).hexdigest()
 
+def openblas_core():
+    # the OpenBLAS core this process runs on (None: numpy is not on OpenBLAS)
+    import ctypes
+    libraries = sorted({line.split()[-1] for line in open("/proc/self/maps")
+                        if "openblas" in line.lower() and ".so" in line})
+    for path in libraries:
+        library = ctypes.CDLL(path)
+        for name in ("scipy_openblas_get_corename64_", "scipy_openblas_get_corename",
+                     "openblas_get_corename64_", "openblas_get_corename"):
+            function = getattr(library, name, None)
+            if function is not None:
+                function.restype = ctypes.c_char_p
+                return function().decode()
+    return None
+
 # a shipped shape: the input bits come from a file, not from arithmetic
 mesh = read_mesh(resources.shapes_directory() / "fragments" / "fragments_02.ply")
 vertices = np.asarray(mesh.vertices, dtype=float)
 draws = np.random.default_rng(5).standard_normal((64, 4))
+product = np.random.default_rng(6).standard_normal((96, 96))
 control = h(np.array([q / np.linalg.norm(q) for q in draws])) + h(
-    vertices @ np.linalg.eigh(np.cov(vertices.T))[1])
+    vertices @ np.linalg.eigh(np.cov(vertices.T))[1]) + h(product @ product)
 attitudes = standard_attitudes(8)
 body = body_from_mesh(mesh, 0.1)
 table = DirectionTable.build(body, shadowing=False, resolution=8)
 state = eject(body, ENCKE, gas_model("M2002-050"), "diffuse", Release(0.365), attitudes[0],
               shadowing=False, table=table)
 print(json.dumps({
+    "core": openblas_core(),
     "control": control,
     "attitudes": h(attitudes),
     "frame": h(body.unit_vertices) + h(body.inertia) + h(body.normals) + h(body.areas),
@@ -66,10 +87,24 @@ def _probe(core_type: str) -> dict:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
+def _has_avx2() -> bool:
+    try:
+        return " avx2" in Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return False
+
+
 def test_a_seeded_flight_does_not_depend_on_the_blas_kernel():
+    if platform.machine() not in ("x86_64", "AMD64") or not _has_avx2():
+        pytest.skip(f"needs an x86-64 CPU with AVX2 for the Haswell kernel "
+                    f"(this is {platform.machine()})")
     # Prescott (SSE3) and Haswell (AVX2) kernels run on every AVX2 x86-64 machine
     old, new = _probe("Prescott"), _probe("Haswell")
-    if old["control"] == new["control"]:
-        pytest.skip("the BLAS here gives the same bits with both core types: nothing to compare")
+    if old["core"] is None:
+        pytest.skip("numpy here is not built on OpenBLAS: no OPENBLAS_CORETYPE to set")
+    assert old["core"] != new["core"], ("OPENBLAS_CORETYPE had no effect", old["core"])
+    assert old["control"] != new["control"], (
+        f"the {old['core']} and {new['core']} kernels gave the same control bits: the "
+        f"comparison could not see a kernel's difference")
     for key in ("attitudes", "frame", "table", "flight"):
         assert old[key] == new[key], key

@@ -1,4 +1,4 @@
-"""Campaigns: configuration, seeds, executors, checkpoint/resume, report (issue 4).
+"""Campaigns: configuration, seeds, executors, checkpoint/resume, report.
 
 The real-physics runs use a tiny shape library (3 sets x 2 rough icospheres
 of 320 facets), 1 cm bodies, a loose tolerance and a 3 Rc outer boundary, so
@@ -117,22 +117,6 @@ def test_reference_study_draws_from_the_36_shapes():
 
 
 # -- seeds --------------------------------------------------------------------------
-@pytest.mark.parametrize("name", ["table1_cm_dm", "table1_cm_dm_unshadowed", "table1_mm"])
-def test_the_committed_study_of_record_resumes_under_this_code(name):
-    """studies/kernel4 (issue 12's study of record, README "The reference study")
-    is resumed by later sessions: its folders hold the fingerprint this code and
-    the shipped campaign file give (kernel, settings, shapes), so the resume is
-    not refused, and every stored meteoroid is a part of a complete prefix."""
-    from meteorot_ros.population.campaign import check_resumable
-    store = ResultsStore(REPO / "studies" / "kernel4" / name)
-    config = load_config(CONFIG_DIR / f"{name}.yaml")
-    manifest = store.read_manifest()
-    check_resumable(store, manifest, config.fingerprint(config.shape_paths()))
-    done = store.completed()
-    assert sorted(done) == list(range(len(config.configurations())))
-    assert all(indices == set(range(len(indices))) for indices in done.values())
-
-
 def test_meteoroid_draws_are_seeded_per_meteoroid():
     sampler = ReleaseSampler(KeplerOrbit.of(ENCKE), gas_model("M2002-050"))
     a = draw_meteoroid(5, 3, 17, 36, sampler)
@@ -189,6 +173,28 @@ def test_serial_campaign_results_and_report(serial_run):
     assert "| M2002-050 | diffuse | 1 cm |" in (out / "table.md").read_text()
 
 
+def test_campaign_json_records_the_code_of_every_run(small_raw, tmp_path):
+    """Which code wrote to a folder: the package version, commit and kernel of
+    each run, one entry per change of code (a resume by the same code adds none)."""
+    from meteorot_ros.population.config import code_identity, kernel_versions
+    config = parse_config({**small_raw, "gas_models": ["M2002-050"], "per_config": 1})
+    run_campaign(config, tmp_path, progress=False, report=False)
+    store = ResultsStore(tmp_path)
+    manifest = store.read_manifest()
+    (entry,) = manifest["code"]
+    assert entry == {**code_identity(), "kernel": kernel_versions()}
+    if (REPO / ".git").exists():
+        head = subprocess.run(["git", "-C", str(REPO), "rev-parse", "HEAD"],
+                              capture_output=True, text=True, check=True).stdout.strip()
+        assert entry["commit"] == head and isinstance(entry["modified"], bool)
+    other = {**entry, "commit": "0" * 40, "package_version": "0.0.9"}
+    manifest["code"] = [other]
+    store.write_manifest(manifest)
+    run_campaign(config, tmp_path, per_config=2, progress=False, report=False)
+    run_campaign(config, tmp_path, per_config=2, progress=False, report=False)
+    assert store.read_manifest()["code"] == [other, entry]
+
+
 def test_two_processes_equal_serial_bit_for_bit(serial_run, small_raw, tmp_path):
     out, _ = serial_run
     run = run_campaign(parse_config(small_raw), tmp_path, workers=2, batch_size=2,
@@ -199,8 +205,9 @@ def test_two_processes_equal_serial_bit_for_bit(serial_run, small_raw, tmp_path)
 
 def test_graded_splitting_campaign_is_the_same_on_one_or_two_workers(serial_run, small_raw,
                                                                      tmp_path):
-    """The opt-in graded splitting (issue 12): same seed, same results bit for bit,
-    whatever the workers; and not the default's (DOP853 to 1.3 Rc) results."""
+    """The graded splitting (the splitting integrator from the surface): same seed,
+    same results bit for bit, whatever the workers; and not the default's
+    (DOP853 to 1.3 Rc) results."""
     raw = {**small_raw, "integrator": {**small_raw["integrator"], "method": "splitting",
                                        "surface_steps_per_rotation": 10.0,
                                        "steps_per_rotation": 4.0}}

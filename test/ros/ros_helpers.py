@@ -35,11 +35,14 @@ TEST_SETTINGS = {
     "simulator.size": "0.01",
     "simulator.rtol": "1.0e-6",
     "simulator.sample_interval": "120.0",
-    "simulator.marker_every": "4",
+    "simulator.markers": "true",
     "simulator.marker_triangles": "120",
     "simulator.workers": "1",
     "statistics.n_bootstrap": "200",
     "statistics.summary_period": "0.5",
+    # bag log times in wall time, as the replay tests' timing expects (a run's
+    # default is simulation time: test_comets.py checks it)
+    "statistics.use_sim_time": "false",
 }
 TEST_SEED = 7
 TEST_COUNT = 4

@@ -62,7 +62,7 @@ def start(module: str, params: dict, log: Path) -> subprocess.Popen:
 
 def simulator_params(rock: str, **overrides) -> dict:
     params = {"shape": rock, "size": 0.01, "rtol": 1.0e-6, "sample_interval": 60.0,
-              "marker_every": 0, "workers": 1, "seed": 7, "wait_for_subscribers": 1,
+              "markers": False, "workers": 1, "seed": 7, "wait_for_subscribers": 1,
               "exit_when_done": False}
     params.update(overrides)
     return params
@@ -351,6 +351,22 @@ def case_paced(host, out: Path, rock: str) -> dict:
     return report
 
 
+def _released_once_stopped(host) -> int:
+    """`released` of the second /diagnostics that reports emitting false (a
+    release the loop decided on before the stop is counted by then)."""
+    found = []
+
+    def stopped():
+        with host.lock:
+            values = [{kv.key: kv.value for kv in msg.status[0].values}
+                      for _, _, msg in host.diagnostics]
+        released = [int(v["released"]) for v in values if v.get("emitting") == "False"]
+        found[:] = released[1:2]
+        return bool(found)
+    wait_until(stopped, 30, "two diagnostics with emitting false")
+    return found[0]
+
+
 def case_emitter(host, out: Path, rock: str) -> dict:
     rate = 0.005                                # releases per second of sim time
     sim = simulator_params(rock, clock_mode="paced", real_time_factor=500.0,
@@ -363,6 +379,11 @@ def case_emitter(host, out: Path, rock: str) -> dict:
         time.sleep(8.0)
         answer = host.call(SetBool, "/simulator/set_emitting", SetBool.Request(data=False))
         report["set_emitting"] = answer.success
+        # the releases made before the stop, as the simulator counts them once it
+        # reports emitting false; all of them received before they are compared
+        released = _released_once_stopped(host)
+        wait_until(lambda: len(set(ids_of(host.inertia))) >= released, 60,
+                   "the inertia of every release before the stop")
         with host.lock:
             ids_before = set(ids_of(host.inertia))
         # the flights in flight reach their final states, however long that takes

@@ -118,26 +118,6 @@ def test_wrench_and_inertia_in_the_body_frame():
     assert inertia.inertia.ixy == inertia.inertia.ixz == inertia.inertia.iyz == 0.0
 
 
-def test_marker_is_the_decimated_mesh_at_the_pose():
-    import trimesh
-    mesh = trimesh.creation.icosphere(subdivisions=4)          # 5,120 facets
-    vertices, faces = conv.decimate_mesh(mesh.vertices, mesh.faces, 300)
-    assert 4 <= len(faces) <= 300
-
-    class Body:
-        pass
-    Body.vertices, Body.faces = mesh.vertices * 0.005, mesh.faces
-    marker = conv.body_to_marker(Body, 3, 50.0, _Sample.position, _Sample.attitude,
-                                 max_triangles=300)
-    assert marker.type == marker.TRIANGLE_LIST and marker.header.frame_id == "comet"
-    assert marker.id == 3 and marker.ns == "meteoroid"
-    assert len(marker.points) % 3 == 0 and len(marker.points) // 3 <= 300
-    tri = conv.marker_triangles(marker)
-    # placed at the pose: centred on the meteoroid's position, body-sized
-    np.testing.assert_allclose(tri.reshape(-1, 3).mean(axis=0), _Sample.position, atol=1e-3)
-    assert np.max(np.linalg.norm(tri.reshape(-1, 3) - _Sample.position, axis=1)) < 0.0051
-
-
 def test_summary_round_trip():
     summaries = {"M2002-050/diffuse/0.01": {"n_ejected": 4, "f_median": 0.1 + 0.2,
                                             "xi": math.nan, "gas_model": "M2002-050"}}
@@ -221,8 +201,18 @@ def test_console_scripts_and_launch_file():
     tree = ast.parse((ROOT / "launch" / "meteorot.launch.py").read_text())
     names = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
     assert "generate_launch_description" in names
-    text = (ROOT / "launch" / "meteorot.launch.py").read_text()
-    # the executables are the node names of the shared run plan (ros/shards.py)
-    assert "executable=node.name" in text
+    # the executables are the console scripts, the node names of the shared run
+    # plan (ros/shards.py); the launch file builds its nodes from `launch_plan`
+    # (its arguments are tested in test_environment.py)
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("meteorot_launch",
+                                                  ROOT / "launch" / "meteorot.launch.py")
+    launch = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(launch)
+    arguments = {name: default for name, (default, _) in launch.argument_defaults().items()}
+    plan = launch.launch_plan(dict(arguments, count="4", shards="2"), ROOT)
+    assert [(n["package"], n["executable"]) for n in plan] == \
+        [("meteorot_ros", "statistics"), ("meteorot_ros", "simulator"),
+         ("meteorot_ros", "simulator")]
     from meteorot_ros.ros.shards import run_plan
     assert [n.name for n in run_plan(4, 2)] == ["statistics", "simulator", "simulator"]

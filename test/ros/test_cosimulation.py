@@ -1,4 +1,4 @@
-"""Co-simulation (docs/ros-interface.md): a stand-in host process drives the
+"""Co-simulation (docs/reference/ros-interface.md): a stand-in host process drives the
 simulator and the recorder over real DDS (scenario_cosim.py), as a space
 simulation would: through the standard lifecycle services, on its own
 /clock or at a chosen real-time factor, with overlapping flights.

@@ -1,4 +1,4 @@
-"""docs/ros-interface.md's parameter tables are the declared descriptors,
+"""docs/reference/ros-interface.md's parameter tables are the declared descriptors,
 and the shipped parameter files hold the declared defaults."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ def test_the_docs_hold_exactly_the_generated_tables():
     """`python -m meteorot_ros.ros.parameter_docs --write` has been run."""
     text = parameter_docs.DOCS.read_text()
     assert parameter_docs.documented(text) == parameter_docs.tables(), (
-        "docs/ros-interface.md: regenerate the parameter tables with "
+        "docs/reference/ros-interface.md: regenerate the parameter tables with "
         "`python -m meteorot_ros.ros.parameter_docs --write`")
 
 

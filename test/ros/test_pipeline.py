@@ -53,9 +53,12 @@ def test_every_stream_crosses_between_the_processes(pipeline_run):
               if not conv.is_population_complete(m)]
     ids = sorted(s.meteoroid_id for s in states)
     assert ids == list(range(TEST_COUNT))
-    for topic in (conv.TOPIC_ODOMETRY, conv.TOPIC_WRENCH, conv.TOPIC_INERTIA, conv.TOPIC_MARKER):
+    for topic in (conv.TOPIC_ODOMETRY, conv.TOPIC_WRENCH, conv.TOPIC_INERTIA):
         seen = {conv.meteoroid_id_of(m) for m in decoded(out / "bag", topic)}
         assert seen <= set(ids) and seen, topic
+    meshes = {conv.meteoroid_id_of(m) for a in decoded(out / "bag", conv.TOPIC_MARKER)
+              for m in a.markers if m.ns == conv.MARKER_NAMESPACE}
+    assert meshes == set(ids)
     assert {conv.meteoroid_id_of(m) for m in decoded(out / "bag", conv.TOPIC_INERTIA)} == set(ids)
 
 
@@ -189,20 +192,23 @@ def _close(a, b, rel=1e-6):
 
 
 def test_golden_regression(pipeline_run):
-    """The bag-derived statistics of the seeded population are the stored ones.
+    """The bag-derived statistics of the seeded population are the stored ones,
+    meteoroid by meteoroid.
 
-    Regenerate (after a deliberate physics change, and say so in the commit)
-    with METEOROT_UPDATE_GOLDEN=1.
+    METEOROT_UPDATE_GOLDEN=1 (after a deliberate physics change, and say so
+    in the commit) rewrites the stored file from this run and skips: a run
+    compared with its own record would show nothing.
     """
     out, _ = pipeline_run
     record = json.loads(json.dumps(golden_record(out)))
-    if os.environ.get("METEOROT_UPDATE_GOLDEN") == "1" or not GOLDEN.is_file():
-        if os.environ.get("METEOROT_UPDATE_GOLDEN") != "1":
-            pytest.fail(f"{GOLDEN} missing: run with METEOROT_UPDATE_GOLDEN=1 to create it")
+    if os.environ.get("METEOROT_UPDATE_GOLDEN") == "1":
         GOLDEN.parent.mkdir(parents=True, exist_ok=True)
         GOLDEN.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
+        pytest.skip(f"{GOLDEN} rewritten from this run (METEOROT_UPDATE_GOLDEN=1): not compared")
+    assert GOLDEN.is_file(), f"{GOLDEN} missing: run with METEOROT_UPDATE_GOLDEN=1 to create it"
     golden = json.loads(GOLDEN.read_text())
     assert golden["population"] == record["population"]
+    assert sorted(golden["meteoroids"]) == sorted(record["meteoroids"])
     for mid, values in golden["meteoroids"].items():
         assert _close(record["meteoroids"][mid], values), (mid, record["meteoroids"][mid], values)
     assert _close(record["summaries"], golden["summaries"])

@@ -1,5 +1,5 @@
 """The `statistics` node as a managed (lifecycle) node, and its bag log times
-in simulation time (docs/ros-interface.md, "Co-simulation").
+in simulation time (docs/reference/ros-interface.md, "Co-simulation").
 
 Each test runs one scenario of this module as a separate process inside the
 test's network namespace (`python test_statistics_lifecycle.py SCENARIO OUT`,

@@ -110,10 +110,11 @@ def test_stamps_start_at_the_epoch_and_are_epoch_plus_t(pipeline_run, reflown):
     bag = out / "bag"
     clock = [conv.stamp_to_ns(m.clock) for m in decoded(bag, conv.TOPIC_CLOCK)]
     assert clock[0] == SIM_EPOCH_NS > 0
-    for topic in (conv.TOPIC_ODOMETRY, conv.TOPIC_WRENCH, conv.TOPIC_INERTIA,
-                  conv.TOPIC_MARKER):
+    for topic in (conv.TOPIC_ODOMETRY, conv.TOPIC_WRENCH, conv.TOPIC_INERTIA):
         assert min(conv.stamp_to_ns(m.header.stamp) for m in decoded(bag, topic)) == \
             SIM_EPOCH_NS, topic
+    assert min(conv.stamp_to_ns(m.header.stamp) for a in decoded(bag, conv.TOPIC_MARKER)
+               for m in a.markers) == SIM_EPOCH_NS
     odometry = decoded(bag, conv.TOPIC_ODOMETRY)
     offset = SIM_EPOCH_NS * 1e-9
     for mid in sorted(reflown):
@@ -130,7 +131,8 @@ def test_stamps_start_at_the_epoch_and_are_epoch_plus_t(pipeline_run, reflown):
 def test_each_meteoroids_last_marker_is_a_delete_at_its_end(pipeline_run):
     out, _ = pipeline_run
     bag = out / "bag"
-    markers = decoded(bag, conv.TOPIC_MARKER)
+    markers = [m for a in decoded(bag, conv.TOPIC_MARKER) for m in a.markers
+               if m.ns == "meteoroid"]
     states = final_states(bag)
     assert {m.id for m in markers} == set(states)
     for mid, (_, final) in states.items():
@@ -138,7 +140,7 @@ def test_each_meteoroids_last_marker_is_a_delete_at_its_end(pipeline_run):
         assert own[-1].action == conv.Marker.DELETE and own[-1].ns == "meteoroid"
         assert [m.action for m in own[:-1]] == [conv.Marker.ADD] * (len(own) - 1)
         assert own[-1].header.stamp == final.header.stamp
-        assert own[-1].header.frame_id == "comet"
+        assert own[-1].header.frame_id == conv.meteoroid_frame(mid)
 
 
 def test_release_directions_turn_the_published_flight(pipeline_run, reflown):
