@@ -244,8 +244,10 @@ def trial(host, env, out: Path, *, in_flight, factor, swarm_hz, window, workers,
         last = host.snapshot()
         wall = last["wall"] - first["wall"]
         late = int(last["diag"]["late_samples"]) - int(first["diag"]["late_samples"])
-        achieved = (last["clock"][1] - first["clock"][1]) / NS / \
-            (last["clock"][0] - first["clock"][0])
+        clock_wall = last["clock"][0] - first["clock"][0]
+        # no /clock reached the host over the window: the graph is overloaded
+        achieved = ((last["clock"][1] - first["clock"][1]) / NS / clock_wall
+                    if clock_wall > 0 else 0.0)
         result.update(
             window_s=round(wall, 1), late_in_window=late,
             late_in_ramp=int(first["diag"]["late_samples"]),

@@ -69,6 +69,7 @@ def odometry_bytes(ids: int) -> list:
 def one_rate(node, publisher, env, out: Path, rate: float, seconds: float, ids: int,
              label: str = "this checkout") -> dict:
     import rclpy
+    from rclpy.duration import Duration
     tag = f"{rate:g}-{abs(hash(label)) % 10**6}"
     folder = out / f"bag-{tag}"
     log = open(out / f"statistics-{tag}.log", "w")
@@ -97,7 +98,18 @@ def one_rate(node, publisher, env, out: Path, rate: float, seconds: float, ids: 
                 published += 1
             time.sleep(0.01)
         wall = time.monotonic() - t0
-        time.sleep(3.0)                          # the recorder drains its queue
+        # drained, read rather than waited for: every message acknowledged by the
+        # recorder's reader, then the recorder idle (its queue taken and written)
+        publisher.wait_for_all_acked(Duration(seconds=60))
+        drain_start = time.monotonic()
+        idle, last = 0, cpu_seconds(recorder.pid)
+        while idle < 2 and time.monotonic() - drain_start < 120:
+            time.sleep(0.5)
+            now_cpu = cpu_seconds(recorder.pid)
+            idle = idle + 1 if now_cpu - last < 0.05 * 0.5 else 0
+            last = now_cpu
+        drain_s = time.monotonic() - drain_start
+        elapsed = time.monotonic() - t0                 # publishing, acknowledgements, drain
         cpu = cpu_seconds(recorder.pid) - cpu0
     finally:
         recorder.send_signal(2)
@@ -109,7 +121,8 @@ def one_rate(node, publisher, env, out: Path, rate: float, seconds: float, ids: 
             "recorded": recorded, "tf_recorded": counts.get("/tf", 0),
             "lost": published - recorded,
             "recorder_cpu_us_per_message": round(1e6 * cpu / max(1, recorded), 1),
-            "recorder_cpu_share": round(cpu / (wall + 3.0), 3)}
+            "recorder_cpu_share": round(cpu / elapsed, 3),
+            "drain_s": round(drain_s, 1)}
 
 
 def main(argv=None):

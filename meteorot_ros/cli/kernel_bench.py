@@ -25,7 +25,7 @@ from ..resources import shapes_directory
 FIELDS = ("outcome", "spin_frequency", "ejection_velocity", "tumbling_angle", "l_flow_angle",
           "steps")
 WARM_UP = {"max_steps": 200, "splitting_radius": 1.0}      # both kernels run in 200 steps
-GOALS = {0.001: 0.28, 0.01: 0.04, 0.1: 0.01}      # issue 12: mean core-s per ejection
+GOALS = {0.001: 0.28, 0.01: 0.04, 0.1: 0.01}      # the speed goals: mean core-s per ejection
 
 
 def _config(sizes, interactions, seed, shapes):
@@ -104,7 +104,7 @@ def _paired(rows, name):
     return paired
 
 
-# issue 12, must-show 2: the paired population test of a new kernel
+# the paired population test of a new integrator against the reference
 BOUNDS = {"log10_f": 0.02, "log10_f_se": 3.0, "dv": 0.005, "dtumble": 0.3, "ks_p": 0.01}
 
 
@@ -154,7 +154,7 @@ def format_summary(summary, yardstick, methods):
                          f" v {ks['ejection_velocity']:.2f} tumbling {ks['tumbling_angle']:.2f}"
                          f" L-flow {ks['l_flow_angle']:.2f}")
                 failed = [k for k, ok in p["criteria"].items() if not ok]
-                text += ("\n              paired test (issue 12): "
+                text += ("\n              paired test: "
                          + (f"missed on {', '.join(failed)}" if failed else "met"))
             lines.append(text)
     return "\n".join(lines)

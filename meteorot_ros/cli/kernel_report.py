@@ -1,4 +1,4 @@
-"""Issue 12's paired test over stored kernel-bench runs, as one markdown table.
+"""The integrators' paired test over stored kernel-bench runs, as one markdown table.
 
 Each input is a `bench/bench_kernels.py --json` file, or a file of more
 variants flown later on the same draws (the same keys: methods, yardstick,
@@ -17,7 +17,7 @@ from pathlib import Path
 
 from .kernel_bench import GOALS, _paired
 
-# the issue's goals in core-s are on the machine whose yardstick read 0.174 core-s
+# the goals in core-s hold on the machine whose yardstick read 0.174 core-s
 GOAL_YARDSTICK = 0.174
 
 
@@ -26,8 +26,8 @@ def _label(name, settings) -> str:
 
 
 def _settings(name, settings) -> dict:
-    """A run's recorded settings; "ref" and "dop853" are DOP853 all the way (runs of
-    kernel 3, whose default that was, recorded them without the method)."""
+    """A run's recorded settings; "ref" and "dop853" are DOP853 all the way (runs
+    made while that was the default recorded them without the method)."""
     return {"method": "dop853", **settings} if name in ("ref", "dop853") else dict(settings)
 
 

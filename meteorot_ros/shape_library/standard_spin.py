@@ -14,7 +14,7 @@ core's `ejection.eject` from the surface to 25 Rc, with
     release measure, true anomaly weighted by the gas production),
     no self-shadowing (the table is pure numpy facet sums, no ray casting).
 
-Measured on the shipped library (the reference study, kernel 3): S ranks
+Measured on the shipped library (the reference study flown with DOP853): S ranks
 the 36 shapes' pooled median f / f_cfg with Spearman 0.79 (diffuse) and
 0.70 (specular), against 0.55 and 0.54 for W; R^2 of the logs 0.77 at
 10 cm and 0.63 at 1 cm.
@@ -25,8 +25,8 @@ reflection and at 1 cm), so S is recorded for every shape in the manifest
 and on the contact sheet, not selected on.
 
 The integrator is part of the definition: DOP853 at rtol 1e-6 all the way
-(`STANDARD_INTEGRATOR`, kernel 3's default, on which the library was chosen
-and every recorded run was measured), not kernel 4's default splitting, so
+(`STANDARD_INTEGRATOR`, the integrator the library was chosen with and
+every recorded run was measured with), not the default splitting, so
 the manifest's numbers stay the runs' numbers whatever the default becomes.
 The run is deterministic: fixed attitudes, a fixed release and DOP853 with
 fixed-order arithmetic give the same number on the same build; a flight is

@@ -151,13 +151,13 @@ def test_kernel_bench_figures_are_quotients_and_paired_means():
     assert paired["se_log10_f"] == pytest.approx(0.0, abs=1e-12)
     assert paired["mean_dv"] == 0.0 and paired["mean_dtumble"] == 0.0
     assert line["methods"]["dop853"]["paired"]["mean_log10_f"] == pytest.approx(0.0, abs=1e-4)
-    # issue 12's paired test: a 10 % bias in f (no scatter) misses only the f bound
+    # the paired test: a 10 % bias in f (no scatter) misses only the f bound
     assert paired["criteria"] == {"log10_f": False, "v_ej": True, "tumbling": True, "ks": True}
     assert all(line["methods"]["dop853"]["paired"]["criteria"].values())
     text = kernel_bench.format_summary([line], 0.2, methods)
     assert "split0: 0.0500 core-s/ejection (0.2500 x yardstick)" in text
-    assert "paired test (issue 12): missed on log10_f" in text
-    assert text.count("paired test (issue 12): met") == 1
+    assert "paired test: missed on log10_f" in text
+    assert text.count("paired test: met") == 1
     assert kernel_bench.parse_variant("splitting_radius=1.3,steps_per_rotation=8") == {
         "splitting_radius": 1.3, "steps_per_rotation": 8.0}
 
