@@ -67,10 +67,15 @@ def main():
     deadline = time.monotonic() + 120
     while not listening.wait(0.05) and stats.poll() is None and time.monotonic() < deadline:
         pass
-    replay = subprocess.run([sys.executable, str(HERE / "cli_main.py"), "replay", bag,
-                             "--rate", rate, "--wait-for-subscribers", "1",
-                             *(["--use-sim-time"] if sim else [])],
-                            env=env, capture_output=True, text=True, timeout=100)
+    try:
+        replay = subprocess.run([sys.executable, str(HERE / "cli_main.py"), "replay", bag,
+                                 "--rate", rate, "--wait-for-subscribers", "1",
+                                 *(["--use-sim-time"] if sim else [])],
+                                env=env, capture_output=True, text=True, timeout=100)
+    except BaseException:
+        stats.kill()                    # a replay that hung leaves no recorder behind
+        stats.communicate()
+        raise
     try:
         stats_out, _ = stats.communicate(timeout=60)
     except subprocess.TimeoutExpired:
