@@ -49,6 +49,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from soak import rss_kib  # noqa: E402  (bench/soak.py: VmRSS of a process)
+
 NS = 1_000_000_000
 SOAK_FLIGHT = 120.0     # s of sim time: the soak's flights end at max_time
 
@@ -62,16 +64,6 @@ def start_node(module, params, env, log):
     for k, v in params.items():
         command += ["-p", f"{k}:={_value(v)}"]
     return subprocess.Popen(command, env=env, stdout=log, stderr=subprocess.STDOUT)
-
-
-def rss_kib(pid: int):
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1])
-    except OSError:
-        return None
-    return None
 
 
 class Host:

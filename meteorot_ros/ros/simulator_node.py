@@ -363,10 +363,11 @@ class SimulatorNode(SimulatorStreams, LifecycleNode):
             else:
                 return horizon
             result = self._next_result()
-            if result is None and self.comet_input is not None:
-                self.comet_input.hold(at if at is not None else schedule.next_release_ns(now))
             if result is None:                  # the integrators are behind the clock
-                return min(horizon, (at if at is not None else schedule.next_release_ns(now)) - 1)
+                due_at = at if at is not None else schedule.next_release_ns(now)
+                if self.comet_input is not None:
+                    self.comet_input.hold(due_at)
+                return min(horizon, due_at - 1)
             was_returned = bool(self._returned)
             result = self._take_result()
             if was_returned:
