@@ -59,11 +59,16 @@ def add_physics_options(parser: argparse.ArgumentParser, *, size_default=0.01) -
                         help="switch self-shadowing off (every facet facing the flow gets gas)")
     parser.add_argument("--rtol", type=float, default=IntegratorSettings.rtol,
                         help="relative tolerance of DOP853 (inside 1.3 Rc with the splitting; "
-                             "default %(default)s)")
+                             "with rk4 its step-doubling tolerance; default %(default)s)")
     parser.add_argument("--method", default=IntegratorSettings.method, choices=METHODS,
                         help="integrator: splitting (DOP853 to 1.3 Rc, then the splitting "
-                             "integrator, 5 steps per rotation), or dop853 all the way "
-                             "(default %(default)s)")
+                             "integrator, 5 steps per rotation), dop853 all the way, or rk4 "
+                             "(classical RK4 with step doubling, nothing projected: the "
+                             "paper's kind; docs/studies/shortfall.md) (default %(default)s)")
+    parser.add_argument("--no-local-extrapolation", dest="local_extrapolation",
+                        action="store_false",
+                        help="rk4: keep the two half steps as they are instead of correcting "
+                             "them by their difference from the full step / 15")
     parser.add_argument("--comet-radius", type=float, default=ENCKE.radius,
                         help="nucleus radius Rc [m] (default: 2P/Encke, %(default)s)")
     parser.add_argument("--comet-mass", type=float, default=ENCKE.mass,
@@ -92,8 +97,9 @@ def body_from(args) -> Body:
 
 
 def settings_from(args) -> IntegratorSettings:
-    return IntegratorSettings.from_overrides({"rtol": args.rtol,
-                                              "method": getattr(args, "method", IntegratorSettings.method)})
+    return IntegratorSettings.from_overrides({
+        "rtol": args.rtol, "method": getattr(args, "method", IntegratorSettings.method),
+        "local_extrapolation": getattr(args, "local_extrapolation", True)})
 
 
 def library_shape(name: str, directory) -> Path:

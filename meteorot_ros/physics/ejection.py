@@ -4,7 +4,8 @@
 given attitude, no spin), checks lift-off, integrates the coupled
 translation and rotation with the integrator that `IntegratorSettings.method`
 names -- by default DOP853 (`dynamics`) up to `splitting_radius` and the
-splitting integrator (`splitting`) beyond, or DOP853 all the way -- in
+splitting integrator (`splitting`) beyond, DOP853 all the way, or the
+opt-in step-doubling RK4 of `step_doubling` (the paper's kind) -- in
 segments of `sample_interval` seconds of simulation time (calling
 `on_sample` between segments), and analyses the final spin state.
 """
@@ -19,7 +20,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from . import dynamics, fixed_order, splitting
+from . import dynamics, fixed_order, splitting, step_doubling
 from .body import Body
 from .comet import Comet
 from .drag import DEFAULT_TABLE_RESOLUTION, DirectionTable, INTERACTION_COLUMNS, check_interaction
@@ -37,12 +38,12 @@ class Release:
     true_anomaly: float = math.nan      # [deg]; NaN when not taken from an orbit
 
 
-METHODS = ("dop853", "splitting")
+METHODS = ("dop853", "splitting", "rk4")
 
 
 @dataclass(frozen=True)
 class IntegratorSettings:
-    rtol: float = 1e-6                  # relative tolerance of the DOP853 step control
+    rtol: float = 1e-6                  # relative tolerance of the DOP853 (or RK4) step control
     outer_radius: float = 25.0          # end of the flight, in nucleus radii
     max_steps: int = 50_000_000         # -> Outcome.STEP_LIMIT
     max_time: float = 1.0e7             # simulation seconds -> Outcome.TIME_LIMIT
@@ -54,16 +55,23 @@ class IntegratorSettings:
     # with steps_per_rotation steps per rotation; with
     # surface_steps_per_rotation > 0 the splitting flies from the surface
     # instead, with that many steps per rotation inside splitting_radius (no
-    # DOP853 at all); "dop853" flies DOP853 all the way
+    # DOP853 at all); "dop853" flies DOP853 all the way; "rk4" flies the
+    # classical RK4 with step doubling to tolerance rtol all the way, its two
+    # half steps corrected by their difference / 15 with local_extrapolation
+    # (Numerical Recipes' rkqc), nothing projected onto E and L
     method: str = "splitting"
     splitting_radius: float = 1.3
     steps_per_rotation: float = 5.0
     surface_steps_per_rotation: float = 0.0
+    local_extrapolation: bool = True
 
     def __post_init__(self):
         if self.method not in METHODS:
             raise PhysicsInputError(f"integrator setting method must be one of "
                                     f"{', '.join(METHODS)}, got {self.method!r}")
+        if not isinstance(self.local_extrapolation, bool):
+            raise PhysicsInputError(f"integrator setting local_extrapolation must be true or "
+                                    f"false, got {self.local_extrapolation!r}")
         checks = (("rtol", self.rtol, 1e-15, 1e-2), ("outer_radius", self.outer_radius, 1.0, 1e3),
                   ("max_steps", self.max_steps, 1, 1e12), ("max_time", self.max_time, 0.0, 1e12),
                   ("initial_step", self.initial_step, 0.0, 1e6),
@@ -99,8 +107,14 @@ class IntegratorSettings:
         return cls(**overrides)
 
     def resolved(self) -> dict:
-        """Every setting by name, defaults included (what changes a trajectory)."""
-        return dataclasses.asdict(self)
+        """Every setting by name, defaults included (what changes a trajectory).
+
+        local_extrapolation only where the method is rk4, the one method it
+        changes (so the fingerprints of other campaigns do not hold it)."""
+        settings = dataclasses.asdict(self)
+        if self.method != "rk4":
+            del settings["local_extrapolation"]
+        return settings
 
 
 @dataclass(frozen=True)
@@ -165,10 +179,17 @@ def eject(body: Body, comet: Comet, gas_model: GasModel, interaction: str, relea
           attitude, *, shadowing: bool = True, settings: IntegratorSettings = IntegratorSettings(),
           meteoroid_id: int = 0, seed: int = 0, sample_interval: Optional[float] = None,
           on_sample: Optional[Callable[[TrajectorySample], None]] = None,
-          table: Optional[DirectionTable] = None, cache_dir=None) -> FinalState:
+          table: Optional[DirectionTable] = None, cache_dir=None,
+          diagnostics: Optional[dict] = None, initial_motion=None) -> FinalState:
     """Integrate one meteoroid from the surface to `settings.outer_radius` Rc.
 
     `wall_time` in the result is the only field that is not reproducible.
+    A `diagnostics` dict is filled with the integrator's account of the
+    flight (`flight_diagnostics`): the drift of E and |L| from their carried
+    values, and with method rk4 the rotations flown and the rejected steps.
+    `initial_motion` = (velocity, angular velocity), both comet-frame 3-vectors
+    [m/s, rad/s], starts the meteoroid moving instead of at rest (e.g.
+    co-rotating with the nucleus).
     """
     check_interaction(interaction)
     gas_model.check_release_distance(release.r_au)
@@ -183,7 +204,14 @@ def eject(body: Body, comet: Comet, gas_model: GasModel, interaction: str, relea
     y[0] = comet.radius
     y[6] = attitude[3]
     y[7:10] = attitude[:3]
-    dynamics.set_first_integrals(y, params.inertia)     # w = 0: E = 0, L = 0
+    if initial_motion is not None:
+        velocity, spin = (np.asarray(v, dtype=float).reshape(3) for v in initial_motion)
+        if not (np.all(np.isfinite(velocity)) and np.all(np.isfinite(spin))):
+            raise PhysicsInputError(f"initial_motion must be two finite 3-vectors, got "
+                                    f"{initial_motion!r}")
+        y[3:6] = velocity
+        y[10:13] = rotate((-attitude[0], -attitude[1], -attitude[2], attitude[3]), spin)
+    dynamics.set_first_integrals(y, params.inertia)     # at rest: E = 0, L = 0
     outer = settings.outer_radius * comet.radius
     rtol = settings.rtol
     atol = np.concatenate([np.full(3, comet.radius * rtol), np.full(3, rtol),
@@ -193,14 +221,17 @@ def eject(body: Body, comet: Comet, gas_model: GasModel, interaction: str, relea
     dynamics.body_wrench(y, *params.args(), wrench)
     radial_force = float(rotate(attitude, wrench[:3])[0])        # e = +x at release
     t, steps = 0.0, 0
+    counters = np.zeros(step_doubling.DIAGNOSTICS_SIZE)
     if on_sample is not None:
         on_sample(_sample(t, y, params))
     if radial_force <= body.mass * comet.mu / comet.radius ** 2:
         outcome = Outcome.NO_LIFTOFF
     else:
         t, steps, outcome = _fly(y, params, settings, outer, atol, rtol, sample_interval,
-                                        on_sample)
+                                 on_sample, counters)
     wall_time = time.perf_counter() - started
+    if diagnostics is not None:
+        diagnostics.update(flight_diagnostics(y, params.inertia, counters))
     return final_state(body, comet, gas_model, interaction, release, shadowing, settings, y, t,
                        steps, outcome, meteoroid_id, seed, wall_time)
 
@@ -223,12 +254,28 @@ def _outcome(status: int, t: float, settings: IntegratorSettings) -> Optional[Ou
 CHUNK_STEPS = 100_000   # accepted steps per compiled call (well under a second)
 
 
-def _fly(y, params, settings, outer, atol, rtol, sample_interval, on_sample):
+def flight_diagnostics(y: np.ndarray, inertia: np.ndarray, counters: np.ndarray) -> dict:
+    """E(w) / E_carried - 1 and |I w| / |L_carried| - 1 at the end of a flight
+    (zero to rounding where the integrator projects onto them), and the rk4
+    counters: rotations flown (sum |w| h / 2 pi) and rejected steps."""
+    w = y[10:13]
+    l_body = inertia * w
+    energy = 0.5 * fixed_order.dot(w, l_body)
+    carried_l = fixed_order.norm(y[14:17])
+    nan = math.nan
+    return {"energy_drift": energy / y[13] - 1.0 if y[13] > 0.0 else nan,
+            "angular_momentum_drift": (fixed_order.norm(l_body) / carried_l - 1.0
+                                       if carried_l > 0.0 else nan),
+            "rotations": float(counters[0]), "rejected_steps": int(counters[1])}
+
+
+def _fly(y, params, settings, outer, atol, rtol, sample_interval, on_sample, counters):
     """Integrate a lifted-off flight in segments; returns (t, steps, outcome).
 
     With method "splitting", DOP853 flies up to splitting_radius Rc (its
     outer-radius stop locates the switch point), the splitting integrator
-    from there on. Each compiled call makes at most CHUNK_STEPS steps and
+    from there on; with "rk4" step-doubling RK4 flies all the way
+    (`counters` accumulates its rotations and rejected steps). Each compiled call makes at most CHUNK_STEPS steps and
     the next one goes on from exactly where it stopped (the step size, the
     cached derivative or table values carry over), so the chunking never
     changes the trajectory; between calls Python sees signals (Ctrl-C stops
@@ -255,7 +302,11 @@ def _fly(y, params, settings, outer, atol, rtol, sample_interval, on_sample):
         soft = next_sample < settings.max_time
         t_stop = next_sample if soft else settings.max_time
         step_limit = min(settings.max_steps, steps + CHUNK_STEPS)
-        if split:
+        if settings.method == "rk4":
+            status, t, h, steps, lifted = step_doubling.rk4_segment(
+                y, derivative, steps == 0, t, h, t_stop, soft, steps, step_limit, outer,
+                lifted, rtol, settings.local_extrapolation, counters, *params.args())
+        elif split:
             status, t, steps, lifted = splitting.split_segment(
                 y, cache, split_fresh, t, t_stop, soft, steps, step_limit, outer,
                 lifted, float(settings.steps_per_rotation), near,

@@ -27,7 +27,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 # every file of this package that defines a cached kernel (a test checks it)
-KERNEL_SOURCES = (HERE / "drag.py", HERE / "dynamics.py", HERE / "splitting.py")
+KERNEL_SOURCES = (HERE / "drag.py", HERE / "dynamics.py", HERE / "splitting.py",
+                  HERE / "step_doubling.py")
 STAMP_PREFIX = "meteorot-kernels-"
 CACHE_SUFFIXES = (".nbi", ".nbc")
 

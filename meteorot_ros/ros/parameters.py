@@ -158,11 +158,12 @@ SIMULATOR = _table(
               range=(0.0, 86400.0)),
     Parameter("method", STRING, IntegratorSettings.method,
               "integrator: splitting (DOP853 to 1.3 Rc, then the exact torque-free flow "
-              "between kicks, 5 steps per rotation) or dop853 all the way",
+              "between kicks, 5 steps per rotation), dop853 all the way, or rk4 (classical "
+              "RK4 with step doubling and local extrapolation, nothing projected)",
               choices=METHODS),
     Parameter("rtol", DOUBLE, 0.0,
               "relative tolerance of DOP853's step control, inside 1.3 Rc with the "
-              "splitting (0: its default)",
+              "splitting, or of rk4's step doubling (0: its default)",
               range=(0.0, 1e-2)),
     Parameter("max_time", DOUBLE, 0.0, "flight time limit [s] (0: the integrator's default)",
               range=(0.0, 1e12)),

@@ -176,7 +176,7 @@ def test_sampling_does_not_perturb_the_flight(rock):
     assert np.linalg.norm(last.force) > 0 and np.linalg.norm(last.torque) > 0
 
 
-@pytest.mark.parametrize("method", ["dop853", "splitting"])
+@pytest.mark.parametrize("method", ["dop853", "splitting", "rk4"])
 def test_cutting_a_flight_into_compiled_calls_does_not_perturb_it(rock, monkeypatch, method):
     # a flight runs as compiled calls of at most CHUNK_STEPS steps, so that a
     # signal is seen within one; cut every 7 steps it must come out the same,

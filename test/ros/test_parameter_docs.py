@@ -83,5 +83,5 @@ def test_the_simulator_method_is_the_integrators():
     assert declared.default == IntegratorSettings.method
     defaults = {name: p.default for name, p in parameters.SIMULATOR.items()}
     assert parameters.integrator_settings(defaults)["method"] == IntegratorSettings.method
-    with pytest.raises(ValueError, match="method.*'rk4'"):
-        parameters.check_simulator({**defaults, "method": "rk4"})
+    with pytest.raises(ValueError, match="method.*'rk45'"):
+        parameters.check_simulator({**defaults, "method": "rk45"})

@@ -1,0 +1,177 @@
+"""The paired comparison of `shortfall_study.py`'s rows with the committed flights.
+
+For each variant in a rows file: the meteoroids both it and the committed
+default flight ejected, and on them, variant against default, the ratio of
+the median spin frequency f and of its 2-sigma bounds (the 2.275 % and
+97.725 % quantiles), the shift of the median tumbling angle, the ratio of
+the median ejection speed, the long-axis-mode share, and the integrator's
+drift (E(w) / E_carried - 1 and |I w| / |L_carried| - 1 at 25 Rc, whole and
+per rotation flown). Errors are 1 sigma from a paired bootstrap (the same
+resampled meteoroids in both columns). The last row is what the paper's
+Table 1 asks of the same configuration relative to our committed study at
+2,000 meteoroids (`docs/studies/table1_paper.json`; tumbling: 12.3 deg).
+
+  python bench/shortfall_report.py docs/studies/shortfall/rows_1mm.jsonl [--json OUT]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+QUANTILES = (0.02275, 0.5, 0.97725)
+PAPER_TUMBLING = 12.3                   # deg, the paper's median tumbling angle (every row)
+STUDIES = {0.001: ROOT / "studies/kernel4/table1_mm", 0.01: ROOT / "studies/kernel4/table1_cm_dm",
+           0.1: ROOT / "studies/kernel4/table1_cm_dm"}
+BOOTSTRAP = 2000
+
+
+def load_rows(path) -> list[dict]:
+    return [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
+
+
+def committed_rows(size: float, configuration: int, indices) -> dict:
+    """{index: committed row} of the study folder that holds `size`."""
+    from meteorot_ros.population.report import load_campaign
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        _, _, frame = load_campaign(STUDIES[size])
+    frame = frame[(frame["configuration"] == configuration) & frame["index"].isin(list(indices))]
+    return {int(r["index"]): r for r in frame.to_dict("records")}
+
+
+def _statistics(f, tumbling, v, lam):
+    """(b, n) resampled columns -> dict of (b,) statistics."""
+    q = np.quantile(f, QUANTILES, axis=-1)
+    return {"f_low": q[0], "f_median": q[1], "f_high": q[2],
+            "tumbling": np.median(tumbling, axis=-1), "v_ej": np.median(v, axis=-1),
+            "lam": np.mean(lam, axis=-1)}
+
+
+def paired(variant: list[dict], default: dict, seed: int = 0) -> dict:
+    """The paired comparison of one variant's rows with their default flights."""
+    pairs = [(r, default[r["index"]]) for r in variant
+             if r["index"] in default and r["outcome"] == "ejected"
+             and default[r["index"]]["outcome"] == "ejected"]
+    out = {"n": len(pairs), "n_flown": len(variant),
+           "n_ejected": sum(r["outcome"] == "ejected" for r in variant),
+           "mean_core_s": float(np.mean([r["core_s"] for r in variant]))}
+    if len(pairs) < 10:
+        return out
+    column = lambda rows, name: np.array([float(r[name]) for r in rows])
+    new, old = [p[0] for p in pairs], [p[1] for p in pairs]
+    cols = {side: (column(rows, "spin_frequency"), column(rows, "tumbling_angle"),
+                   column(rows, "ejection_velocity"),
+                   np.array([r["rotation_mode"] == "LAM" for r in rows], dtype=float))
+            for side, rows in (("new", new), ("old", old))}
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(len(pairs), size=(BOOTSTRAP, len(pairs)))
+    point = {side: _statistics(*(c[None, :] for c in cols[side])) for side in cols}
+    boot = {side: _statistics(*(c[picks] for c in cols[side])) for side in cols}
+    for name in ("f_low", "f_median", "f_high", "v_ej"):
+        ratio = point["new"][name][0] / point["old"][name][0]
+        spread = np.std(boot["new"][name] / boot["old"][name], ddof=1)
+        out[name] = {"new": float(point["new"][name][0]), "old": float(point["old"][name][0]),
+                     "ratio": float(ratio), "ratio_err": float(spread)}
+    for name in ("tumbling", "lam"):
+        shift = point["new"][name][0] - point["old"][name][0]
+        spread = np.std(boot["new"][name] - boot["old"][name], ddof=1)
+        out[name] = {"new": float(point["new"][name][0]), "old": float(point["old"][name][0]),
+                     "shift": float(shift), "shift_err": float(spread)}
+    lf = np.log10(cols["new"][0] / cols["old"][0])
+    out["mean_log10_f"] = float(lf.mean())
+    out["se_log10_f"] = float(lf.std(ddof=1) / math.sqrt(len(lf)))
+    out["median_abs_log10_f"] = float(np.median(np.abs(lf)))
+    if "energy_drift" in new[0] and "rotations" in new[0] and new[0]["rotations"] > 0:
+        e = column(new, "energy_drift")
+        l = column(new, "angular_momentum_drift")
+        turns = column(new, "rotations")
+        out["drift"] = {"energy_median": float(np.median(e)),
+                        "energy_p90_abs": float(np.quantile(np.abs(e), 0.9)),
+                        "angular_momentum_median": float(np.median(l)),
+                        "energy_per_rotation_median": float(np.median(e / turns)),
+                        "angular_momentum_per_rotation_median": float(np.median(l / turns)),
+                        "rotations_median": float(np.median(turns))}
+    return out
+
+
+def paper_target(size: float) -> dict:
+    """What the paper's row asks relative to our committed study's row."""
+    table = json.loads((ROOT / "docs/studies/table1_paper.json").read_text())
+    row = next(r for r in table["row"] if math.isclose(r["size"], size))
+    paper, ours = row["paper"], row["ours"]
+    return {"f_median": paper["f"] / ours["f"][0], "f_low": paper["f_low"] / ours["f_low"],
+            "f_high": paper["f_high"] / ours["f_high"], "v_ej": paper["v_ej"] / ours["v_ej"][0]}
+
+
+def report_data(path) -> dict:
+    rows = load_rows(path)
+    if not rows:
+        raise SystemExit(f"{path}: no rows")
+    size = rows[0]["size"]
+    configuration = rows[0]["configuration"]
+    default = committed_rows(size, configuration, {r["index"] for r in rows})
+    variants = sorted({r["variant"] for r in rows}, key=lambda v: (not v.startswith("rk4"), v))
+    return {"size": size, "configuration": configuration, "paper_target": paper_target(size),
+            "variants": {v: paired([r for r in rows if r["variant"] == v], default)
+                         for v in variants}}
+
+
+def _ratio(entry):
+    return f"{entry['ratio']:.3f} ± {entry['ratio_err']:.3f}"
+
+
+def format_report(data: dict) -> str:
+    size = data["size"]
+    lines = [f"D = {size:g} m, configuration {data['configuration']} of {STUDIES[size].name}: "
+             "each variant against the committed default flights of the same draws",
+             "", "| variant | pairs | median f, new / default | f low (2.3 %) | f high (97.7 %) "
+             "| median tumbling [deg], new − default | median v_ej | LAM share, new (default) "
+             "| median ΔE/E at 25 Rc (p90 of abs) | median ΔE/E per rotation | core-s/flight |",
+             "|" + "---|" * 11]
+    for name, p in data["variants"].items():
+        if "f_median" not in p:
+            lines.append(f"| {name} | {p['n']} | (too few) |" + " |" * 8)
+            continue
+        t, lam = p["tumbling"], p["lam"]
+        drift = p.get("drift")
+        drift_text = (f"{drift['energy_median']:+.2e} ({drift['energy_p90_abs']:.1e}) | "
+                      f"{drift['energy_per_rotation_median']:+.1e}") if drift else "0 (projected) | 0"
+        lines.append(
+            f"| {name} | {p['n']} | {_ratio(p['f_median'])} | {_ratio(p['f_low'])} | "
+            f"{_ratio(p['f_high'])} | {t['new']:.2f} − {t['old']:.2f} = {t['shift']:+.2f} ± "
+            f"{t['shift_err']:.2f} | {_ratio(p['v_ej'])} | {lam['new']:.2f} ({lam['old']:.2f}) | "
+            f"{drift_text} | {p['mean_core_s']:.2f} |")
+    target = data["paper_target"]
+    lines.append(f"| the paper / our 2,000-meteoroid study | | {target['f_median']:.3f} | "
+                 f"{target['f_low']:.3f} | {target['f_high']:.3f} | 12.3 − 8.28 = +4.0 | "
+                 f"{target['v_ej']:.3f} | | | | |")
+    return "\n".join(lines)
+
+
+def report(path) -> str:
+    return format_report(report_data(path))
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("rows", type=Path)
+    parser.add_argument("--json", type=Path, help="also write the figures as JSON here")
+    args = parser.parse_args(argv)
+    data = report_data(args.rows)
+    if args.json:
+        args.json.write_text(json.dumps(data, indent=1) + "\n")
+    print(format_report(data))
+
+
+if __name__ == "__main__":
+    main()
