@@ -11,7 +11,8 @@ resampled meteoroids in both columns). The last row is what the paper's
 Table 1 asks of the same configuration relative to our committed study at
 2,000 meteoroids (`docs/studies/table1_paper.json`; tumbling: 12.3 deg).
 
-  python bench/shortfall_report.py docs/studies/shortfall/rows_1mm.jsonl [--json OUT]
+  python bench/shortfall_report.py docs/studies/shortfall/rows_1mm.jsonl [--json OUT] \
+      [--plots docs/studies/shortfall]
 """
 
 from __future__ import annotations
@@ -158,6 +159,44 @@ def format_report(data: dict) -> str:
     return "\n".join(lines)
 
 
+def plot(path, folder: Path) -> list[Path]:
+    """Cumulative distributions of f and of the tumbling angle, every variant
+    beside the committed default flights of the same draws (one file each)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    rows = load_rows(path)
+    size = rows[0]["size"]
+    default = committed_rows(size, rows[0]["configuration"], {r["index"] for r in rows})
+    variants = sorted({r["variant"] for r in rows}, key=lambda v: (not v.startswith("rk4"), v))
+    label = f"{size * 1000:g}mm" if size < 0.01 else f"{size * 100:g}cm"
+    written = []
+    for field, xlabel, log in (("spin_frequency", "spin frequency f [Hz]", True),
+                               ("tumbling_angle", "tumbling angle [deg]", False)):
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+        committed = np.sort([float(r[field]) for r in default.values()
+                             if r["outcome"] == "ejected"])
+        ax.plot(committed, np.arange(1, committed.size + 1) / committed.size, "k-", lw=2.5,
+                label=f"default (committed), n = {committed.size}")
+        for name in variants:
+            x = np.sort([float(r[field]) for r in rows
+                         if r["variant"] == name and r["outcome"] == "ejected"])
+            ax.plot(x, np.arange(1, x.size + 1) / x.size, lw=1.2, label=f"{name}, n = {x.size}")
+        if log:
+            ax.set_xscale("log")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("cumulative fraction")
+        ax.set_title(f"M2002-050 diffuse, D = {size:g} m: the same draws, one cause changed")
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+        out = folder / f"{field}_{label}.png"
+        fig.tight_layout()
+        fig.savefig(out, dpi=110)
+        plt.close(fig)
+        written.append(out)
+    return written
+
+
 def report(path) -> str:
     return format_report(report_data(path))
 
@@ -166,10 +205,15 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("rows", type=Path)
     parser.add_argument("--json", type=Path, help="also write the figures as JSON here")
+    parser.add_argument("--plots", type=Path, help="also draw the distributions in this folder")
     args = parser.parse_args(argv)
     data = report_data(args.rows)
     if args.json:
         args.json.write_text(json.dumps(data, indent=1) + "\n")
+    if args.plots:
+        args.plots.mkdir(parents=True, exist_ok=True)
+        for path in plot(args.rows, args.plots):
+            print(f"wrote {path}")
     print(format_report(data))
 
 

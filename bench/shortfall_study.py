@@ -94,6 +94,18 @@ def _context(study: str, variant: str):
     return WorkerContext(config, shapes), changes
 
 
+def _warm_up(ctx) -> None:
+    """Load (or compile) the variant's kernels before any flight is timed."""
+    import numpy as np
+    from meteorot_ros.physics.ejection import Release, eject
+    conf = ctx.configurations[0]
+    body = ctx.body(0, conf.size)
+    eject(body, ctx.config.comet, ctx.gas[conf.gas], conf.interaction, Release(1.0),
+          np.array([0.0, 0.0, 0.0, 1.0]), settings=dataclasses.replace(ctx.settings,
+                                                                       max_steps=20),
+          table=ctx.table(body))
+
+
 _WORKER = {}
 
 
@@ -105,6 +117,7 @@ def _fly(job):
     study, variant, c, i = job
     if _WORKER.get("key") != (study, variant):
         _WORKER.update(key=(study, variant), context=_context(study, variant))
+        _warm_up(_WORKER["context"][0])
     ctx, changes = _WORKER["context"]
     conf = ctx.configurations[c]
     draw = draw_meteoroid(ctx.config.seed, c, i, len(ctx.shapes), ctx.samplers[conf.gas])

@@ -256,7 +256,7 @@ def test_default_method_is_the_splitting_and_settings_are_checked():
     assert default.resolved()["method"] == "splitting" and dynamics.KERNEL_VERSION == 4
     assert IntegratorSettings.from_overrides({"method": "dop853"}).method == "dop853"
     with pytest.raises(ValueError, match="method"):
-        IntegratorSettings(method="rk4")
+        IntegratorSettings(method="rk45")
     with pytest.raises(ValueError, match="steps_per_rotation"):
         IntegratorSettings(method="splitting", steps_per_rotation=0.5)
     assert IntegratorSettings().surface_steps_per_rotation == 0.0
