@@ -44,7 +44,7 @@ def leg_dop853(y, params, outer, rtol):
     status, t, _, steps, _ = dynamics.integrate_segment(
         y, np.empty(dynamics.STATE_SIZE), True, 0.0, 1e-3, 1e9, True, 0, 10 ** 10, outer,
         True, atol, rtol, dynamics.RK_A, dynamics.RK_B, dynamics.RK_C, dynamics.RK_E3,
-        dynamics.RK_E5, *params.args())
+        dynamics.RK_E5, params)
     assert status == dynamics.REACHED_OUTER, status
     return steps
 
@@ -53,7 +53,7 @@ def leg_split(y, params, outer, n):
     from meteorot_ros.physics import dynamics, splitting
     status, t, steps, _ = splitting.split_segment(
         y, np.empty(splitting.CACHE_SIZE), True, 0.0, 1e9, True, 0, 10 ** 10, outer, True,
-        float(n), 0.0, 0.0, *params.args())
+        float(n), 0.0, 0.0, params)
     assert status == dynamics.REACHED_OUTER, status
     return steps
 

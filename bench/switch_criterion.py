@@ -54,7 +54,7 @@ def main(argv) -> int:
                                            conf.interaction, release, ctx.table(body))
                 y = state_vector(final, params.inertia)
                 wrench = np.empty(6)
-                dynamics.body_wrench(y, *params.args(), wrench)
+                dynamics.body_wrench(y, params, wrench)
                 w = y[10:13]
                 l = np.linalg.norm(params.inertia * w)
                 eps.append(np.linalg.norm(wrench[3:]) * 2 * math.pi / np.linalg.norm(w) / l)

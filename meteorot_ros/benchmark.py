@@ -139,7 +139,7 @@ def _rhs_loop_cost(loop, args) -> float:
     return _cpu() - start
 
 
-def _baseline_parameters(body: Body, table: DirectionTable) -> dynamics.FlightParameters:
+def _baseline_parameters(body: Body, table: DirectionTable) -> dynamics.FlightRecord:
     return flight_parameters(body, ENCKE, gas_model("M2002-050"), "diffuse", Release(1.0), table)
 
 
@@ -148,13 +148,13 @@ def baseline_cost(body: Body, table: DirectionTable) -> float:
     params = _baseline_parameters(body, table)
     return _rhs_loop_cost(yardstick_loop, (
         params.table, params.size, params.mass, params.inertia, params.mu,
-        params.nucleus_radius, params.production_flux, params.profile_u_max,
-        params.profile_speed, params.profile_log_density))
+        params.nucleus_radius, params.production_flux, params.u_max,
+        params.speed, params.log_density))
 
 
 def kernel_rhs_cost(body: Body, table: DirectionTable) -> float:
     """Core-seconds of BASELINE_EVALUATIONS evaluations of the current right-hand side."""
-    return _rhs_loop_cost(dynamics.rhs_benchmark_loop, _baseline_parameters(body, table).args())
+    return _rhs_loop_cost(dynamics.rhs_benchmark_loop, (_baseline_parameters(body, table),))
 
 
 def evaluation_costs(body: Body, table: DirectionTable, repeats: int = 200) -> dict:

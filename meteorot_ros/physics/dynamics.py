@@ -32,7 +32,7 @@ times without storing the integrator's own (much denser) steps.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -71,9 +71,13 @@ STEP_LIMIT = 3       # max_steps accepted steps
 FAILED = 4           # non-finite state or step size underflow
 
 
-@dataclass(frozen=True)
-class FlightParameters:
-    """Everything the compiled right-hand side needs, as plain numbers and arrays."""
+class FlightRecord(NamedTuple):
+    """Everything the compiled kernels need besides the state, as one record
+    (numba passes a named tuple by value and reads its fields by name): a new
+    term of the equations is a new field here, filled where the flight is set
+    up (`ejection.flight_parameters`), and read where it acts. Scalars must be
+    Python (or numpy) floats and `column` an int, so that every flight calls
+    the same compiled specialisation."""
 
     table: np.ndarray           # (6, n+3, n+3, 6+) direction-table coefficients, D = 1 m
     column: int                 # first of the six force/torque columns in `table`
@@ -83,42 +87,36 @@ class FlightParameters:
     mu: float                   # G Mc
     nucleus_radius: float       # Rc
     production_flux: float      # Phi at the release distance
-    profile_u_max: float        # sqrt(ln x_max) of the gas profile grid
-    profile_speed: np.ndarray   # v_gas on the grid
-    profile_log_density: np.ndarray  # ln(rho_gas / Phi) on the grid
-
-    def args(self):
-        """Positional arguments of the compiled kernels, in their order."""
-        return (self.table, self.column, self.size, self.mass, self.inertia, self.mu,
-                self.nucleus_radius, self.production_flux, self.profile_u_max,
-                self.profile_speed, self.profile_log_density)
+    u_max: float                # sqrt(ln x_max) of the gas profile grid
+    speed: np.ndarray           # v_gas on the grid
+    log_density: np.ndarray     # ln(rho_gas / Phi) on the grid
 
 
 @njit(cache=True, inline="always")
-def gas_state(z, nucleus_radius, production_flux, u_max, speed, log_density):
+def gas_state(z, flight):
     """(rho_gas, v_gas) at distance z, interpolated in u = sqrt(ln(z/Rc))."""
-    x = z / nucleus_radius
+    speed, log_density = flight.speed, flight.log_density
+    x = z / flight.nucleus_radius
     u = math.sqrt(math.log(x)) if x > 1.0 else 0.0
     n = speed.shape[0] - 1
-    g = u / u_max * n
+    g = u / flight.u_max * n
     i = int(g)
     if i >= n:
         i = n - 1
     f = g - i
     v = speed[i] + f * (speed[i + 1] - speed[i])
-    rho = production_flux * math.exp(log_density[i] + f * (log_density[i + 1] - log_density[i]))
+    rho = flight.production_flux * math.exp(log_density[i]
+                                            + f * (log_density[i + 1] - log_density[i]))
     return rho, v
 
 
 @njit(cache=True, inline="always")
-def _wrench(y, table, column, size, nucleus_radius, production_flux, u_max, speed,
-            log_density):
+def _wrench(y, flight):
     """Gas force and torque in the body frame at state y, as a 6-tuple."""
     rx, ry, rz = y[0], y[1], y[2]
     inverse_z = 1.0 / math.sqrt(rx * rx + ry * ry + rz * rz)
     ex, ey, ez = rx * inverse_z, ry * inverse_z, rz * inverse_z
-    rho, vg = gas_state(1.0 / inverse_z, nucleus_radius, production_flux, u_max, speed,
-                        log_density)
+    rho, vg = gas_state(1.0 / inverse_z, flight)
     u = vg - (y[3] * ex + y[4] * ey + y[5] * ez)
     pressure = rho * u * u if u > 0.0 else 0.0
     qw, qx, qy, qz = y[6], y[7], y[8], y[9]
@@ -129,18 +127,16 @@ def _wrench(y, table, column, size, nucleus_radius, production_flux, u_max, spee
     dx = ex - qw * tx + (qy * tz - qz * ty)
     dy = ey - qw * ty + (qz * tx - qx * tz)
     dz = ez - qw * tz + (qx * ty - qy * tx)
-    c0, c1, c2, c3, c4, c5 = table_lookup(table, dx, dy, dz, column)
-    fscale = pressure * size * size
-    mscale = fscale * size
+    c0, c1, c2, c3, c4, c5 = table_lookup(flight.table, dx, dy, dz, flight.column)
+    fscale = pressure * flight.size * flight.size
+    mscale = fscale * flight.size
     return (c0 * fscale, c1 * fscale, c2 * fscale, c3 * mscale, c4 * mscale, c5 * mscale)
 
 
 @njit(cache=True)
-def body_wrench(y, table, column, size, mass, inertia, mu, nucleus_radius,
-                production_flux, u_max, speed, log_density, out):
+def body_wrench(y, flight, out):
     """Gas force (out[0:3]) and torque (out[3:6]) in the body frame at state y."""
-    w = _wrench(y, table, column, size, nucleus_radius, production_flux, u_max, speed,
-                log_density)
+    w = _wrench(y, flight)
     for k in range(6):
         out[k] = w[k]
 
@@ -157,18 +153,16 @@ def _to_comet(y, bx, by, bz):
 
 
 @njit(cache=True, inline="always")
-def rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
-        production_flux, u_max, speed, log_density, dy):
+def rhs(y, flight, dy):
     """dy/dt of the state (r, v, q, w, E, L), written into dy (inlined into the stepper)."""
-    fx, fy, fz, m1, m2, m3 = _wrench(y, table, column, size, nucleus_radius,
-                                     production_flux, u_max, speed, log_density)
+    fx, fy, fz, m1, m2, m3 = _wrench(y, flight)
     rx, ry, rz = y[0], y[1], y[2]
     z2 = rx * rx + ry * ry + rz * rz
     qw, qx, qy, qz = y[6], y[7], y[8], y[9]
     # R(q) F_body / m
-    inverse_mass = 1.0 / mass
+    inverse_mass = 1.0 / flight.mass
     gx, gy, gz = _to_comet(y, fx, fy, fz)
-    gravity = mu / (z2 * math.sqrt(z2))
+    gravity = flight.mu / (z2 * math.sqrt(z2))
     dy[0] = y[3]
     dy[1] = y[4]
     dy[2] = y[5]
@@ -181,7 +175,7 @@ def rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
     dy[7] = 0.5 * (qw * w1 + qy * w3 - qz * w2)
     dy[8] = 0.5 * (qw * w2 + qz * w1 - qx * w3)
     dy[9] = 0.5 * (qw * w3 + qx * w2 - qy * w1)
-    i1, i2, i3 = inertia[0], inertia[1], inertia[2]
+    i1, i2, i3 = flight.inertia[0], flight.inertia[1], flight.inertia[2]
     dy[10] = (m1 - (i3 - i2) * w2 * w3) / i1
     dy[11] = (m2 - (i1 - i3) * w3 * w1) / i2
     dy[12] = (m3 - (i2 - i1) * w1 * w2) / i3
@@ -208,9 +202,7 @@ def _stage_sum(y, h, weights, K, stages, out):
 
 
 @njit(cache=True)
-def _rk_step(y, f0, h, K, y_new, scratch, A, B, C,
-             table, column, size, mass, inertia, mu, nucleus_radius,
-             production_flux, u_max, speed, log_density):
+def _rk_step(y, f0, h, K, y_new, scratch, A, B, C, flight):
     """One DOP853 step from (y, f0) with step h; K[-1] = f(y_new) (FSAL).
 
     Stage sums skip the tableau's zero coefficients (50 of 66 below the
@@ -221,11 +213,9 @@ def _rk_step(y, f0, h, K, y_new, scratch, A, B, C,
         K[0, j] = f0[j]
     for s in range(1, N_STAGES):
         _stage_sum(y, h, A[s], K, s, scratch)
-        rhs(scratch, table, column, size, mass, inertia, mu, nucleus_radius,
-            production_flux, u_max, speed, log_density, K[s])
+        rhs(scratch, flight, K[s])
     _stage_sum(y, h, B, K, N_STAGES, y_new)
-    rhs(y_new, table, column, size, mass, inertia, mu, nucleus_radius,
-        production_flux, u_max, speed, log_density, K[N_STAGES])
+    rhs(y_new, flight, K[N_STAGES])
 
 
 @njit(cache=True)
@@ -364,8 +354,7 @@ def secant_bracket(h_cross, z_try, outer_radius, h_lo, z_lo, h_hi, z_hi):
 
 @njit(cache=True)
 def _locate_crossing(y, f0, h_step, z_new, outer_radius, K, y_new, y_try, scratch, A, B, C,
-                     table, column, size, mass, inertia, mu, nucleus_radius,
-                     production_flux, u_max, speed, log_density):
+                     flight):
     """The step length from the accepted state y at which z reaches
     `outer_radius` (secant iteration, to 1e-11 relative); y_try holds the
     state there. `y_new` is the full step's state, at z_new >= outer_radius."""
@@ -378,9 +367,7 @@ def _locate_crossing(y, f0, h_step, z_new, outer_radius, K, y_new, y_try, scratc
     h_cross = h_step
     for _ in range(30):
         h_cross = h_lo + (outer_radius - z_lo) * (h_hi - h_lo) / (z_hi - z_lo)
-        _rk_step(y, f0, h_cross, K, y_try, scratch, A, B, C,
-                 table, column, size, mass, inertia, mu, nucleus_radius,
-                 production_flux, u_max, speed, log_density)
+        _rk_step(y, f0, h_cross, K, y_try, scratch, A, B, C, flight)
         z_try = math.sqrt(y_try[0] ** 2 + y_try[1] ** 2 + y_try[2] ** 2)
         done, h_lo, z_lo, h_hi, z_hi = secant_bracket(h_cross, z_try, outer_radius,
                                                       h_lo, z_lo, h_hi, z_hi)
@@ -391,9 +378,7 @@ def _locate_crossing(y, f0, h_step, z_new, outer_radius, K, y_new, y_try, scratc
 
 @njit(cache=True)
 def integrate_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, outer_radius,
-                      lifted_off, atol, rtol, A, B, C, E3, E5,
-                      table, column, size, mass, inertia, mu, nucleus_radius,
-                      production_flux, u_max, speed, log_density):
+                      lifted_off, atol, rtol, A, B, C, E3, E5, flight):
     """Advance y (in place) from t towards t_stop with adaptive DOP853 steps.
 
     `f0` holds dy/dt at y between calls (computed here when `fresh`), so that
@@ -414,8 +399,7 @@ def integrate_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, o
     y_try = np.empty(n)
     scratch = np.empty(n)
     if fresh:
-        rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
-            production_flux, u_max, speed, log_density, f0)
+        rhs(y, flight, f0)
     h_min_factor = 1e-14
     while True:
         if t >= t_stop:
@@ -430,9 +414,7 @@ def integrate_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, o
         if not soft_stop and t + h_step * (1.0 + 1e-9) >= t_stop:
             h_step = t_stop - t
             last = True
-        _rk_step(y, f0, h_step, K, y_new, scratch, A, B, C,
-                 table, column, size, mass, inertia, mu, nucleus_radius,
-                 production_flux, u_max, speed, log_density)
+        _rk_step(y, f0, h_step, K, y_new, scratch, A, B, C, flight)
         err = _error_norm(y, y_new, K, h_step, E3, E5, atol, rtol)
         if not math.isfinite(err):
             h = 0.2 * h_step
@@ -444,12 +426,10 @@ def integrate_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, o
         z_new = math.sqrt(y_new[0] ** 2 + y_new[1] ** 2 + y_new[2] ** 2)
         if z_new >= outer_radius:
             h_cross = _locate_crossing(y, f0, h_step, z_new, outer_radius, K, y_new, y_try,
-                                       scratch, A, B, C, table, column, size, mass, inertia,
-                                       mu, nucleus_radius, production_flux, u_max, speed,
-                                       log_density)
+                                       scratch, A, B, C, flight)
             for j in range(n):
                 y[j] = y_try[j]
-            project_first_integrals(y, inertia)
+            project_first_integrals(y, flight.inertia)
             return REACHED_OUTER, t + h_cross, h, steps + 1, lifted_off
         # FSAL: the last stage is dy/dt at y_new; the projection moves w and q
         # by about the local error, which changes dy/dt by J dy and the next
@@ -459,22 +439,21 @@ def integrate_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, o
         for j in range(n):
             y[j] = y_new[j]
             f0[j] = K[N_STAGES, j]
-        project_first_integrals(y, inertia)
+        project_first_integrals(y, flight.inertia)
         steps += 1
         t = t_stop if last else t + h_step
         if not math.isfinite(z_new):
             return FAILED, t, h, steps, lifted_off
-        if z_new > nucleus_radius:
+        if z_new > flight.nucleus_radius:
             lifted_off = True
-        elif lifted_off and z_new < nucleus_radius:
+        elif lifted_off and z_new < flight.nucleus_radius:
             return FELL_BACK, t, h, steps, lifted_off
         if not last:
             h = h_step * factor
 
 
 @njit(cache=True)
-def rhs_benchmark_loop(y, count, table, column, size, mass, inertia, mu, nucleus_radius,
-                       production_flux, u_max, speed, log_density):
+def rhs_benchmark_loop(y, count, flight):
     """`count` evaluations of the current rhs (the benchmark's figure of the
     current right-hand side; its baseline is the frozen right-hand side in
     `meteorot_ros.benchmark`)."""
@@ -482,8 +461,7 @@ def rhs_benchmark_loop(y, count, table, column, size, mass, inertia, mu, nucleus
     total = 0.0
     for i in range(count):
         y[12] = 0.3 + 1e-9 * i
-        rhs(y, table, column, size, mass, inertia, mu, nucleus_radius,
-            production_flux, u_max, speed, log_density, dy)
+        rhs(y, flight, dy)
         total += dy[3]
     return total
 

@@ -144,22 +144,23 @@ def random_attitude(rng: np.random.Generator) -> np.ndarray:
 
 
 def flight_parameters(body: Body, comet: Comet, gas_model: GasModel, interaction: str,
-                      release: Release, table: DirectionTable) -> dynamics.FlightParameters:
+                      release: Release, table: DirectionTable) -> dynamics.FlightRecord:
     u_max, speed, log_density = gas_model.kernel_profile()
     # only this interaction's six coefficients, contiguous: a bicubic lookup
     # then touches half the cache lines (the arithmetic is unchanged)
     column = INTERACTION_COLUMNS[interaction]
     coefficients = np.ascontiguousarray(table.values[..., column:column + 6])
-    return dynamics.FlightParameters(
-        table=coefficients, column=0, size=body.size, mass=body.mass,
-        inertia=np.ascontiguousarray(body.inertia, dtype=float), mu=comet.mu,
-        nucleus_radius=comet.radius, production_flux=gas_model.production_flux(release.r_au),
-        profile_u_max=u_max, profile_speed=speed, profile_log_density=log_density)
+    return dynamics.FlightRecord(
+        table=coefficients, column=0, size=float(body.size), mass=float(body.mass),
+        inertia=np.ascontiguousarray(body.inertia, dtype=float), mu=float(comet.mu),
+        nucleus_radius=float(comet.radius),
+        production_flux=float(gas_model.production_flux(release.r_au)),
+        u_max=float(u_max), speed=speed, log_density=log_density)
 
 
-def _sample(t: float, y: np.ndarray, params: dynamics.FlightParameters) -> TrajectorySample:
+def _sample(t: float, y: np.ndarray, params: dynamics.FlightRecord) -> TrajectorySample:
     wrench = np.empty(6)
-    dynamics.body_wrench(y, *params.args(), wrench)
+    dynamics.body_wrench(y, params, wrench)
     q = y[6:10]
     return TrajectorySample(t=t, position=y[0:3].copy(), velocity=y[3:6].copy(),
                             attitude=np.array([q[1], q[2], q[3], q[0]]),
@@ -218,7 +219,7 @@ def eject(body: Body, comet: Comet, gas_model: GasModel, interaction: str, relea
                            np.full(4, rtol), np.full(3, rtol)])
 
     wrench = np.empty(6)
-    dynamics.body_wrench(y, *params.args(), wrench)
+    dynamics.body_wrench(y, params, wrench)
     radial_force = float(rotate(attitude, wrench[:3])[0])        # e = +x at release
     t, steps = 0.0, 0
     counters = np.zeros(step_doubling.DIAGNOSTICS_SIZE)
@@ -305,19 +306,19 @@ def _fly(y, params, settings, outer, atol, rtol, sample_interval, on_sample, cou
         if settings.method == "rk4":
             status, t, h, steps, lifted = step_doubling.rk4_segment(
                 y, derivative, steps == 0, t, h, t_stop, soft, steps, step_limit, outer,
-                lifted, rtol, settings.local_extrapolation, counters, *params.args())
+                lifted, rtol, settings.local_extrapolation, counters, params)
         elif split:
             status, t, steps, lifted = splitting.split_segment(
                 y, cache, split_fresh, t, t_stop, soft, steps, step_limit, outer,
                 lifted, float(settings.steps_per_rotation), near,
-                float(settings.surface_steps_per_rotation), *params.args())
+                float(settings.surface_steps_per_rotation), params)
             split_fresh = False
         else:
             status, t, h, steps, lifted = dynamics.integrate_segment(
                 y, derivative, steps == 0, t, h, t_stop, soft, steps, step_limit,
                 min(outer, switch), lifted, atol, rtol,
                 dynamics.RK_A, dynamics.RK_B, dynamics.RK_C, dynamics.RK_E3, dynamics.RK_E5,
-                *params.args())
+                params)
             if status == dynamics.REACHED_OUTER and switch < outer:
                 split, status, lifted = True, dynamics.SEGMENT_END, True
         if status == dynamics.STEP_LIMIT and steps < settings.max_steps:

@@ -71,24 +71,23 @@ def _rotate(q0, q1, q2, q3, bx, by, bz):
 
 
 @njit(cache=True)
-def fill_cache(y, cache, table, column, size, mu, nucleus_radius, production_flux, u_max,
-               speed, log_density):
+def fill_cache(y, cache, flight):
     """Everything a kick needs at y's position and attitude: one table lookup."""
     rx, ry, rz = y[0], y[1], y[2]
     z = math.sqrt(rx * rx + ry * ry + rz * rz)
     ex, ey, ez = rx / z, ry / z, rz / z
-    rho, vg = gas_state(z, nucleus_radius, production_flux, u_max, speed, log_density)
+    rho, vg = gas_state(z, flight)
     # d = R(q)^T e: the flow direction in the body frame
     dx, dy, dz = _rotate(y[6], -y[7], -y[8], -y[9], ex, ey, ez)
-    c = table_lookup(table, dx, dy, dz, column)
-    s2 = size * size
-    s3 = s2 * size
+    c = table_lookup(flight.table, dx, dy, dz, flight.column)
+    s2 = flight.size * flight.size
+    s3 = s2 * flight.size
     for k in range(3):
         cache[k] = c[k] * s2
         cache[k + 3] = c[k + 3] * s3
     cache[6], cache[7], cache[8] = ex, ey, ez
     cache[9], cache[10] = rho, vg
-    cache[11] = mu / (z * z * z)
+    cache[11] = flight.mu / (z * z * z)
     cache[12] = z
 
 
@@ -265,27 +264,23 @@ def step_size(y, cache, steps_per_rotation, mass, inertia):
 
 
 @njit(cache=True)
-def split_step(y, cache, h, project, mass, inertia, l, q, table, column, size, mu,
-               nucleus_radius, production_flux, u_max, speed, log_density):
+def split_step(y, cache, h, project, l, q, flight):
     """One Strang step K(h/2) D(h) K(h/2); `cache` holds the table values at y on entry
     and at the new y on exit; with `project`, w and q are projected onto the
     carried E and L after the drift."""
-    kick(y, cache, 0.5 * h, mass, inertia)
+    kick(y, cache, 0.5 * h, flight.mass, flight.inertia)
     y[0] += h * y[3]
     y[1] += h * y[4]
     y[2] += h * y[5]
-    free_rotor(y, h, inertia, l, q)
+    free_rotor(y, h, flight.inertia, l, q)
     if project:
-        project_energy(y, inertia)
-    fill_cache(y, cache, table, column, size, mu, nucleus_radius, production_flux, u_max,
-               speed, log_density)
-    kick(y, cache, 0.5 * h, mass, inertia)
+        project_energy(y, flight.inertia)
+    fill_cache(y, cache, flight)
+    kick(y, cache, 0.5 * h, flight.mass, flight.inertia)
 
 
 @njit(cache=True)
-def _locate_crossing(y, cache, h_step, z_new, outer_radius, y_try, cache_try, mass,
-                     inertia, l, q, table, column, size, mu, nucleus_radius,
-                     production_flux, u_max, speed, log_density):
+def _locate_crossing(y, cache, h_step, z_new, outer_radius, y_try, cache_try, l, q, flight):
     """Step length from y at which z reaches outer_radius (secant, 1e-11 relative);
     y_try holds the state there."""
     n = y.shape[0]
@@ -298,8 +293,7 @@ def _locate_crossing(y, cache, h_step, z_new, outer_radius, y_try, cache_try, ma
             y_try[j] = y[j]
         for j in range(CACHE_SIZE):
             cache_try[j] = cache[j]
-        split_step(y_try, cache_try, h_cross, True, mass, inertia, l, q, table, column, size,
-                   mu, nucleus_radius, production_flux, u_max, speed, log_density)
+        split_step(y_try, cache_try, h_cross, True, l, q, flight)
         done, h_lo, z_lo, h_hi, z_hi = secant_bracket(h_cross, cache_try[12], outer_radius,
                                                       h_lo, z_lo, h_hi, z_hi)
         if done:
@@ -310,8 +304,7 @@ def _locate_crossing(y, cache, h_step, z_new, outer_radius, y_try, cache_try, ma
 @njit(cache=True)
 def split_segment(y, cache, fresh, t, t_stop, soft_stop, steps, max_steps, outer_radius,
                   lifted_off, steps_per_rotation, near_radius, near_steps_per_rotation,
-                  table, column, size, mass, inertia, mu,
-                  nucleus_radius, production_flux, u_max, speed, log_density):
+                  flight):
     """Advance y (in place) from t towards t_stop with splitting steps.
 
     A step that starts inside near_radius (m) takes near_steps_per_rotation
@@ -329,15 +322,14 @@ def split_segment(y, cache, fresh, t, t_stop, soft_stop, steps, max_steps, outer
     y_old = np.empty(n)
     cache_old = np.empty(CACHE_SIZE)
     if fresh:
-        fill_cache(y, cache, table, column, size, mu, nucleus_radius, production_flux, u_max,
-                   speed, log_density)
+        fill_cache(y, cache, flight)
     while True:
         if t >= t_stop:
             return SEGMENT_END, t, steps, lifted_off
         if steps >= max_steps:
             return STEP_LIMIT, t, steps, lifted_off
         per_rotation = near_steps_per_rotation if cache[12] < near_radius else steps_per_rotation
-        h = step_size(y, cache, per_rotation, mass, inertia)
+        h = step_size(y, cache, per_rotation, flight.mass, flight.inertia)
         last = False
         if not soft_stop and t + h * (1.0 + 1e-9) >= t_stop:
             h = t_stop - t
@@ -348,21 +340,17 @@ def split_segment(y, cache, fresh, t, t_stop, soft_stop, steps, max_steps, outer
             y_old[j] = y[j]
         for j in range(CACHE_SIZE):
             cache_old[j] = cache[j]
-        split_step(y, cache, h, last or steps % PROJECT_EVERY == 0, mass, inertia, l, q,
-                   table, column, size, mu, nucleus_radius, production_flux, u_max, speed,
-                   log_density)
+        split_step(y, cache, h, last or steps % PROJECT_EVERY == 0, l, q, flight)
         z_new = cache[12]
         if not math.isfinite(z_new) or not math.isfinite(y[10] + y[11] + y[12]):
             return FAILED, t, steps, lifted_off
         if z_new >= outer_radius:
-            h_cross = _locate_crossing(y_old, cache_old, h, z_new, outer_radius, y, cache,
-                                       mass, inertia, l, q, table, column, size, mu,
-                                       nucleus_radius, production_flux, u_max, speed,
-                                       log_density)
+            h_cross = _locate_crossing(y_old, cache_old, h, z_new, outer_radius, y, cache, l, q,
+                                       flight)
             return REACHED_OUTER, t + h_cross, steps + 1, lifted_off
         steps += 1
         t = t_stop if last else t + h
-        if z_new > nucleus_radius:
+        if z_new > flight.nucleus_radius:
             lifted_off = True
-        elif lifted_off and z_new < nucleus_radius:
+        elif lifted_off and z_new < flight.nucleus_radius:
             return FELL_BACK, t, steps, lifted_off

@@ -46,23 +46,19 @@ DIAGNOSTICS_SIZE = 2            # rotations flown, rejected steps
 
 
 @njit(cache=True)
-def rk4_step(y, f0, h, k2, k3, k4, scratch, out, table, column, size, mass, inertia, mu,
-             nucleus_radius, production_flux, u_max, speed, log_density):
+def rk4_step(y, f0, h, k2, k3, k4, scratch, out, flight):
     """One classical RK4 step of length h from (y, f0 = dy/dt at y) into out."""
     n = y.shape[0]
     half = 0.5 * h
     for j in range(n):
         scratch[j] = y[j] + half * f0[j]
-    rhs(scratch, table, column, size, mass, inertia, mu, nucleus_radius, production_flux,
-        u_max, speed, log_density, k2)
+    rhs(scratch, flight, k2)
     for j in range(n):
         scratch[j] = y[j] + half * k2[j]
-    rhs(scratch, table, column, size, mass, inertia, mu, nucleus_radius, production_flux,
-        u_max, speed, log_density, k3)
+    rhs(scratch, flight, k3)
     for j in range(n):
         scratch[j] = y[j] + h * k3[j]
-    rhs(scratch, table, column, size, mass, inertia, mu, nucleus_radius, production_flux,
-        u_max, speed, log_density, k4)
+    rhs(scratch, flight, k4)
     sixth = h / 6.0
     for j in range(n):
         out[j] = y[j] + sixth * (f0[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
@@ -76,8 +72,7 @@ def _normalise_quaternion(y):
 
 
 @njit(cache=True)
-def doubled_step(y, f0, h, extrapolate, work, y_new, table, column, size, mass, inertia, mu,
-                 nucleus_radius, production_flux, u_max, speed, log_density):
+def doubled_step(y, f0, h, extrapolate, work, y_new, flight):
     """One step of h taken as one RK4 step and as two of h/2; y_new holds the
     two half steps (corrected by Delta / 15 with `extrapolate`). Returns the
     scaled error max_j |Delta_j| / (|y_j| + |h f0_j| + TINY) over r, v, q, w.
@@ -86,17 +81,13 @@ def doubled_step(y, f0, h, extrapolate, work, y_new, table, column, size, mass, 
     n = y.shape[0]
     k2, k3, k4, scratch, y_full, f_mid = work[0], work[1], work[2], work[3], work[4], work[5]
     half = 0.5 * h
-    rk4_step(y, f0, half, k2, k3, k4, scratch, y_new, table, column, size, mass, inertia, mu,
-             nucleus_radius, production_flux, u_max, speed, log_density)
-    rhs(y_new, table, column, size, mass, inertia, mu, nucleus_radius, production_flux, u_max,
-        speed, log_density, f_mid)
+    rk4_step(y, f0, half, k2, k3, k4, scratch, y_new, flight)
+    rhs(y_new, flight, f_mid)
     # the second half step starts from y_new: keep it in y_full for a moment
     for j in range(n):
         y_full[j] = y_new[j]
-    rk4_step(y_full, f_mid, half, k2, k3, k4, scratch, y_new, table, column, size, mass,
-             inertia, mu, nucleus_radius, production_flux, u_max, speed, log_density)
-    rk4_step(y, f0, h, k2, k3, k4, scratch, y_full, table, column, size, mass, inertia, mu,
-             nucleus_radius, production_flux, u_max, speed, log_density)
+    rk4_step(y_full, f_mid, half, k2, k3, k4, scratch, y_new, flight)
+    rk4_step(y, f0, h, k2, k3, k4, scratch, y_full, flight)
     err = 0.0
     for j in range(DYNAMIC_SIZE):
         scale = abs(y[j]) + abs(h * f0[j]) + TINY
@@ -111,9 +102,7 @@ def doubled_step(y, f0, h, extrapolate, work, y_new, table, column, size, mass, 
 
 @njit(cache=True)
 def rk4_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, outer_radius,
-                lifted_off, tolerance, extrapolate, diagnostics,
-                table, column, size, mass, inertia, mu, nucleus_radius,
-                production_flux, u_max, speed, log_density):
+                lifted_off, tolerance, extrapolate, diagnostics, flight):
     """Advance y (in place) from t towards t_stop with step-doubling RK4 steps.
 
     The contract of `dynamics.integrate_segment`: f0 holds dy/dt at y between
@@ -130,8 +119,7 @@ def rk4_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, outer_r
     y_new = np.empty(n)
     y_try = np.empty(n)
     if fresh:
-        rhs(y, table, column, size, mass, inertia, mu, nucleus_radius, production_flux, u_max,
-            speed, log_density, f0)
+        rhs(y, flight, f0)
     while True:
         if t >= t_stop:
             return SEGMENT_END, t, h, steps, lifted_off
@@ -144,9 +132,7 @@ def rk4_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, outer_r
         if not soft_stop and t + h_step * (1.0 + 1e-9) >= t_stop:
             h_step = t_stop - t
             last = True
-        err = doubled_step(y, f0, h_step, extrapolate, work, y_new, table, column, size, mass,
-                           inertia, mu, nucleus_radius, production_flux, u_max, speed,
-                           log_density) / tolerance
+        err = doubled_step(y, f0, h_step, extrapolate, work, y_new, flight) / tolerance
         if not math.isfinite(err):
             h = 0.25 * h_step
             diagnostics[1] += 1.0
@@ -159,8 +145,7 @@ def rk4_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, outer_r
         z_new = math.sqrt(y_new[0] ** 2 + y_new[1] ** 2 + y_new[2] ** 2)
         if z_new >= outer_radius:
             h_cross = _locate_crossing(y, f0, h_step, z_new, outer_radius, work, y_new, y_try,
-                                       table, column, size, mass, inertia, mu, nucleus_radius,
-                                       production_flux, u_max, speed, log_density)
+                                       flight)
             for j in range(n):
                 y[j] = y_try[j]
             _normalise_quaternion(y)
@@ -169,25 +154,22 @@ def rk4_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, outer_r
         for j in range(n):
             y[j] = y_new[j]
         _normalise_quaternion(y)
-        rhs(y, table, column, size, mass, inertia, mu, nucleus_radius, production_flux, u_max,
-            speed, log_density, f0)
+        rhs(y, flight, f0)
         diagnostics[0] += w_norm * h_step / (2.0 * math.pi)
         steps += 1
         t = t_stop if last else t + h_step
         if not math.isfinite(z_new):
             return FAILED, t, h, steps, lifted_off
-        if z_new > nucleus_radius:
+        if z_new > flight.nucleus_radius:
             lifted_off = True
-        elif lifted_off and z_new < nucleus_radius:
+        elif lifted_off and z_new < flight.nucleus_radius:
             return FELL_BACK, t, h, steps, lifted_off
         if not last:
             h = SAFETY * h_step * err ** GROW if err > ERROR_CONDITION else MAX_GROWTH * h_step
 
 
 @njit(cache=True)
-def _locate_crossing(y, f0, h_step, z_new, outer_radius, work, y_new, y_try,
-                     table, column, size, mass, inertia, mu, nucleus_radius,
-                     production_flux, u_max, speed, log_density):
+def _locate_crossing(y, f0, h_step, z_new, outer_radius, work, y_new, y_try, flight):
     """The step length from y at which z reaches outer_radius (secant iteration
     on single RK4 steps, to 1e-11 relative); y_try holds the state there."""
     n = y.shape[0]
@@ -200,8 +182,7 @@ def _locate_crossing(y, f0, h_step, z_new, outer_radius, work, y_new, y_try,
     h_cross = h_step
     for _ in range(30):
         h_cross = h_lo + (outer_radius - z_lo) * (h_hi - h_lo) / (z_hi - z_lo)
-        rk4_step(y, f0, h_cross, k2, k3, k4, scratch, y_try, table, column, size, mass,
-                 inertia, mu, nucleus_radius, production_flux, u_max, speed, log_density)
+        rk4_step(y, f0, h_cross, k2, k3, k4, scratch, y_try, flight)
         z_try = math.sqrt(y_try[0] ** 2 + y_try[1] ** 2 + y_try[2] ** 2)
         done, h_lo, z_lo, h_hi, z_hi = secant_bracket(h_cross, z_try, outer_radius,
                                                       h_lo, z_lo, h_hi, z_hi)
@@ -218,7 +199,7 @@ def free_rotor_drift(inertia, w0, rotations: float, tolerance: float, extrapolat
     Returns E / E0 - 1, |L| / |L0| - 1 and Id / Id0 - 1 (Id = |L|^2 / 2E, which
     sets the polhode and the tumbling angle), the rotations flown, accepted
     and rejected steps and the right-hand sides they cost (11 per attempt)."""
-    from .dynamics import STATE_SIZE, set_first_integrals
+    from .dynamics import STATE_SIZE, FlightRecord, set_first_integrals
     inertia = np.ascontiguousarray(inertia, dtype=float)
     w0 = np.asarray(w0, dtype=float)
     y = np.zeros(STATE_SIZE)
@@ -228,7 +209,7 @@ def free_rotor_drift(inertia, w0, rotations: float, tolerance: float, extrapolat
     set_first_integrals(y, inertia)
     table = np.zeros((6, 5, 5, 6))
     profile = np.zeros(2)
-    args = (table, 0, 1.0, 1.0, inertia, 0.0, 1.0, 0.0, 1.0, profile, profile)
+    flight = FlightRecord(table, 0, 1.0, 1.0, inertia, 0.0, 1.0, 0.0, 1.0, profile, profile)
     spin = math.sqrt(float(w0 @ w0))
     t_stop = rotations * 2.0 * math.pi / spin
     f0 = np.empty(STATE_SIZE)
@@ -237,7 +218,7 @@ def free_rotor_drift(inertia, w0, rotations: float, tolerance: float, extrapolat
     while t < t_stop:
         status, t, h, steps, _ = rk4_segment(y, f0, fresh, t, h, t_stop, False, steps,
                                              steps + chunk_steps, math.inf, True, tolerance,
-                                             extrapolate, counters, *args)
+                                             extrapolate, counters, flight)
         fresh = False
         if status not in (SEGMENT_END, STEP_LIMIT):
             raise RuntimeError(f"free rotor stopped with status {status} at t = {t}")

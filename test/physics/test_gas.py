@@ -60,8 +60,10 @@ def test_compiled_profile_matches_the_model(name):
     gas = gas_model(name)
     u_max, speed, log_density = gas.kernel_profile()
     phi = gas.production_flux(0.5)
+    flight = dynamics.FlightRecord(np.zeros((6, 5, 5, 6)), 0, 1.0, 1.0, np.ones(3), 0.0,
+                                   ENCKE.radius, phi, u_max, speed, log_density)
     for x in (1.0, 1.0003, 1.02, 1.7, 7.3, 24.9):
-        rho, v = dynamics.gas_state(x * ENCKE.radius, ENCKE.radius, phi, u_max, speed, log_density)
+        rho, v = dynamics.gas_state(x * ENCKE.radius, flight)
         rho_ref, v_ref = gas.state(x * ENCKE.radius, 0.5, ENCKE)
         assert v == pytest.approx(v_ref, rel=2e-4)
         assert rho == pytest.approx(rho_ref, rel=2e-4)

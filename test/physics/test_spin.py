@@ -29,7 +29,8 @@ def torque_free(w0, duration, rtol, samples=1):
             y, f0, k == 1, t, h, duration * k / samples, False, steps, 10 ** 9, 1e9, False,
             atol, rtol,
             dynamics.RK_A, dynamics.RK_B, dynamics.RK_C, dynamics.RK_E3, dynamics.RK_E5,
-            table, 0, 1.0, 1.0, INERTIA, 0.0, 1.0, 0.0, 1.0, speed, log_density)
+            dynamics.FlightRecord(table, 0, 1.0, 1.0, INERTIA, 0.0, 1.0, 0.0, 1.0, speed,
+                                  log_density))
         assert status == dynamics.SEGMENT_END
         out.append(y.copy())
     return np.array(out), steps

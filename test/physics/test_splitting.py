@@ -24,10 +24,10 @@ def constant_parameters(torque=(0.0, 0.0, 0.0), n=4):
     table = np.zeros((6, n + 3, n + 3, 6))
     table[..., 3:6] = torque
     u_max, speed, log_density = gas_model("M2002-050").kernel_profile()
-    return dynamics.FlightParameters(
+    return dynamics.FlightRecord(
         table=table, column=0, size=1.0, mass=1.0, inertia=INERTIA, mu=0.0,
-        nucleus_radius=ENCKE.radius, production_flux=1.0 / (580.0 ** 2), profile_u_max=u_max,
-        profile_speed=speed, profile_log_density=log_density)
+        nucleus_radius=ENCKE.radius, production_flux=1.0 / (580.0 ** 2), u_max=float(u_max),
+        speed=speed, log_density=log_density)
 
 
 def state(w, q=(1.0, 0.0, 0.0, 0.0)):
@@ -43,7 +43,7 @@ def fly(y, params, t_stop, steps_per_rotation):
     cache = np.empty(splitting.CACHE_SIZE)
     status, t, steps, _ = splitting.split_segment(
         y, cache, True, 0.0, t_stop, False, 0, 10 ** 9, 1e12, True, float(steps_per_rotation),
-        0.0, 0.0, *params.args())
+        0.0, 0.0, params)
     assert status == dynamics.SEGMENT_END and t == t_stop
     return steps
 
@@ -68,7 +68,7 @@ def dop853_attitude(y, params, t_stop):
     status, *_ = dynamics.integrate_segment(
         y, np.empty(dynamics.STATE_SIZE), True, 0.0, 1e-3, t_stop, False, 0, 10 ** 9, 1e12,
         True, atol, 1e-12, dynamics.RK_A, dynamics.RK_B, dynamics.RK_C, dynamics.RK_E3,
-        dynamics.RK_E5, *params.args())
+        dynamics.RK_E5, params)
     assert status == dynamics.SEGMENT_END
     return y[6:10]
 
@@ -107,9 +107,7 @@ def test_torque_free_conservation_at_rounding_level_over_1e4_rotations():
 
 
 def pressure(params, y):
-    rho, v_gas = dynamics.gas_state(np.linalg.norm(y[0:3]), params.nucleus_radius,
-                                    params.production_flux, params.profile_u_max,
-                                    params.profile_speed, params.profile_log_density)
+    rho, v_gas = dynamics.gas_state(np.linalg.norm(y[0:3]), params)
     return rho * v_gas ** 2                  # the body stays at rest: u = v_gas
 
 
@@ -218,7 +216,7 @@ def test_the_step_count_beyond_the_near_radius_is_the_far_one():
         cache = np.empty(splitting.CACHE_SIZE)
         status, t, steps, _ = splitting.split_segment(
             y, cache, True, 0.0, 200.0, False, 0, 10 ** 9, 1e12, True, 5.0, near_radius,
-            near_steps, *params.args())
+            near_steps, params)
         assert status == dynamics.SEGMENT_END and t == 200.0
         return y, steps
     far, far_steps = run(0.0, 0.0)

@@ -8,7 +8,7 @@ import pytest
 
 from meteorot_ros.physics import step_doubling
 from meteorot_ros.physics.comet import ENCKE
-from meteorot_ros.physics.dynamics import STATE_SIZE, rhs, set_first_integrals
+from meteorot_ros.physics.dynamics import STATE_SIZE, FlightRecord, rhs, set_first_integrals
 from meteorot_ros.physics.ejection import IntegratorSettings, Release, eject, random_attitude
 from meteorot_ros.physics.errors import PhysicsInputError
 from meteorot_ros.physics.final_state import Outcome
@@ -21,8 +21,8 @@ W0 = np.array([1.0, 0.2, 0.3])            # long-axis mode (Id < I2)
 def _free_args(inertia):
     table = np.zeros((6, 5, 5, 6))
     profile = np.zeros(2)
-    return (table, 0, 1.0, 1.0, np.ascontiguousarray(inertia), 0.0, 1.0, 0.0, 1.0, profile,
-            profile)
+    return FlightRecord(table, 0, 1.0, 1.0, np.ascontiguousarray(inertia), 0.0, 1.0, 0.0, 1.0,
+                        profile, profile)
 
 
 def _rotor_state(w0, inertia=ROTOR):
@@ -39,8 +39,8 @@ def _fixed_steps(y, h, count, args):
     n = y.shape[0]
     k2, k3, k4, scratch, f0, out = (np.empty(n) for _ in range(6))
     for _ in range(count):
-        rhs(y, *args, f0)
-        step_doubling.rk4_step(y, f0, h, k2, k3, k4, scratch, out, *args)
+        rhs(y, args, f0)
+        step_doubling.rk4_step(y, f0, h, k2, k3, k4, scratch, out, args)
         y = out.copy()
     return y
 
@@ -60,12 +60,12 @@ def test_step_doubling_estimates_the_error_of_the_two_half_steps():
     args = _free_args(ROTOR)
     y = _rotor_state(W0)
     f0 = np.empty(STATE_SIZE)
-    rhs(y, *args, f0)
+    rhs(y, args, f0)
     work = np.empty((6, STATE_SIZE))
     plain, extrapolated = np.empty(STATE_SIZE), np.empty(STATE_SIZE)
     h = 0.2
-    err = step_doubling.doubled_step(y, f0, h, False, work, plain, *args)
-    step_doubling.doubled_step(y, f0, h, True, work, extrapolated, *args)
+    err = step_doubling.doubled_step(y, f0, h, False, work, plain, args)
+    step_doubling.doubled_step(y, f0, h, True, work, extrapolated, args)
     exact = _fixed_steps(y.copy(), h / 200, 200, args)
     assert err > 0.0
     true_plain = np.abs(plain[10:13] - exact[10:13]).max()
@@ -100,7 +100,7 @@ def test_without_torque_the_carried_integrals_stay_and_the_flight_counts_them():
     counters = np.zeros(step_doubling.DIAGNOSTICS_SIZE)
     status, t, _, steps, _ = step_doubling.rk4_segment(
         y, f0, True, 0.0, 1e-3, 50.0, False, 0, 10**6, math.inf, True, 1e-6, True,
-        counters, *args)
+        counters, args)
     assert status == step_doubling.SEGMENT_END and t == 50.0 and steps > 100
     assert np.array_equal(y[13:17], carried)
     assert abs(np.linalg.norm(y[6:10]) - 1.0) < 1e-15        # renormalised quaternion
