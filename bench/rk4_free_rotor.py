@@ -6,7 +6,8 @@ relative change of E, |L| and Id = |L|^2 / 2E after about `--rotations`
 rotations, per rotation, and the steps and right-hand sides per rotation.
 The figures of docs/studies/shortfall.md, "The free rotor":
 
-  python bench/rk4_free_rotor.py --rotations 20000 --json docs/studies/shortfall/free_rotor.json
+  python bench/rk4_free_rotor.py --rotations 20000 --json docs/studies/shortfall/free_rotor.json \
+      --plot docs/studies/shortfall/free_rotor_drift.png
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ def main(argv=None) -> None:
     parser.add_argument("--rotations", type=float, default=2e4)
     parser.add_argument("--tolerances", default="1e-3,1e-4,1e-5,1e-6,1e-7")
     parser.add_argument("--json", type=Path)
+    parser.add_argument("--plot", type=Path, help="draw |dE/E| per rotation against the tolerance")
     args = parser.parse_args(argv)
     inertia = np.array(INERTIA)
     rows = []
@@ -57,6 +59,32 @@ def main(argv=None) -> None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"inertia": INERTIA, "rotations": args.rotations,
                                          "rows": rows}, indent=1) + "\n")
+    if args.plot:
+        plot(rows, args.plot)
+
+
+def plot(rows, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    for extrapolate, style in ((False, "--"), (True, "-")):
+        for start, colour in zip(SPINS, ("C0", "C1", "C2")):
+            sub = [r for r in rows if r["local_extrapolation"] == extrapolate
+                   and r["start"] == start]
+            ax.loglog([r["tolerance"] for r in sub],
+                      [abs(r["energy_drift"]) / r["rotations"] for r in sub], style,
+                      color=colour, marker="o", ms=3,
+                      label=f"{start}, {'with' if extrapolate else 'without'} extrapolation "
+                            f"(E {'grows' if extrapolate else 'falls'})")
+    ax.set_xlabel("step-doubling tolerance")
+    ax.set_ylabel("|ΔE/E| per rotation")
+    ax.set_title("RK4 with step doubling, free rotor I = 1 : 1.6 : 2.1")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 if __name__ == "__main__":

@@ -96,11 +96,13 @@ def paired(variant: list[dict], default: dict, seed: int = 0) -> dict:
         e = column(new, "energy_drift")
         l = column(new, "angular_momentum_drift")
         turns = column(new, "rotations")
-        out["drift"] = {"energy_median": float(np.median(e)),
-                        "energy_p90_abs": float(np.quantile(np.abs(e), 0.9)),
-                        "angular_momentum_median": float(np.median(l)),
-                        "energy_per_rotation_median": float(np.median(e / turns)),
-                        "angular_momentum_per_rotation_median": float(np.median(l / turns)),
+        # E_carried, itself integrated, can end <= 0 at a loose tolerance: drift undefined
+        out["drift"] = {"energy_median": float(np.nanmedian(e)),
+                        "energy_p90_abs": float(np.nanquantile(np.abs(e), 0.9)),
+                        "energy_undefined": int(np.sum(~np.isfinite(e))),
+                        "angular_momentum_median": float(np.nanmedian(l)),
+                        "energy_per_rotation_median": float(np.nanmedian(e / turns)),
+                        "angular_momentum_per_rotation_median": float(np.nanmedian(l / turns)),
                         "rotations_median": float(np.median(turns))}
     return out
 
@@ -132,30 +134,43 @@ def _ratio(entry):
 
 
 def format_report(data: dict) -> str:
+    """Two markdown tables: the distributions' shifts, then drift and cost."""
     size = data["size"]
     lines = [f"D = {size:g} m, configuration {data['configuration']} of {STUDIES[size].name}: "
              "each variant against the committed default flights of the same draws",
-             "", "| variant | pairs | median f, new / default | f low (2.3 %) | f high (97.7 %) "
-             "| median tumbling [deg], new − default | median v_ej | LAM share, new (default) "
-             "| median ΔE/E at 25 Rc (p90 of abs) | median ΔE/E per rotation | core-s/flight |",
-             "|" + "---|" * 11]
+             "", "| variant | pairs | median f, new / default | f low (2.3 %), new / default "
+             "| f high (97.7 %), new / default | median tumbling [deg], new − default "
+             "| median v_ej, new / default | LAM share, new (default) |",
+             "|" + "---|" * 8]
     for name, p in data["variants"].items():
         if "f_median" not in p:
-            lines.append(f"| {name} | {p['n']} | (too few) |" + " |" * 8)
+            lines.append(f"| {name} | {p['n']} | (too few) | | | | | |")
             continue
         t, lam = p["tumbling"], p["lam"]
-        drift = p.get("drift")
-        drift_text = (f"{drift['energy_median']:+.2e} ({drift['energy_p90_abs']:.1e}) | "
-                      f"{drift['energy_per_rotation_median']:+.1e}") if drift else "0 (projected) | 0"
         lines.append(
             f"| {name} | {p['n']} | {_ratio(p['f_median'])} | {_ratio(p['f_low'])} | "
             f"{_ratio(p['f_high'])} | {t['new']:.2f} − {t['old']:.2f} = {t['shift']:+.2f} ± "
-            f"{t['shift_err']:.2f} | {_ratio(p['v_ej'])} | {lam['new']:.2f} ({lam['old']:.2f}) | "
-            f"{drift_text} | {p['mean_core_s']:.2f} |")
+            f"{t['shift_err']:.2f} | {_ratio(p['v_ej'])} | {lam['new']:.2f} ({lam['old']:.2f}) |")
     target = data["paper_target"]
     lines.append(f"| the paper / our 2,000-meteoroid study | | {target['f_median']:.3f} | "
                  f"{target['f_low']:.3f} | {target['f_high']:.3f} | 12.3 − 8.28 = +4.0 | "
-                 f"{target['v_ej']:.3f} | | | | |")
+                 f"{target['v_ej']:.3f} | |")
+    lines += ["", "| variant | median ΔE/E at 25 Rc | p90 of abs(ΔE/E) | median Δ|L|/|L| "
+              "| median ΔE/E per rotation | median Δ|L|/|L| per rotation | median rotations "
+              "| core-s per flight |", "|" + "---|" * 8]
+    for name, p in data["variants"].items():
+        d = p.get("drift")
+        if not d:
+            lines.append(f"| {name} | 0 (projected) | | | | | | {p['mean_core_s']:.2f} |")
+            continue
+        undefined = (f" ({d['energy_undefined']} with E_carried <= 0 left out)"
+                     if d["energy_undefined"] else "")
+        lines.append(f"| {name} | {d['energy_median']:+.1e}{undefined} | "
+                     f"{d['energy_p90_abs']:.1e} | "
+                     f"{d['angular_momentum_median']:+.1e} | "
+                     f"{d['energy_per_rotation_median']:+.1e} | "
+                     f"{d['angular_momentum_per_rotation_median']:+.1e} | "
+                     f"{d['rotations_median']:.3g} | {p['mean_core_s']:.2f} |")
     return "\n".join(lines)
 
 
