@@ -76,3 +76,26 @@ def test_paired_statistics_are_those_of_the_rows():
     # the bounds are the 2.275 % and 97.725 % quantiles of the paired flights
     paired_f = np.delete(f, 7)
     assert p["f_high"]["old"] == pytest.approx(np.quantile(paired_f, 0.97725))
+
+
+def test_the_tumbling_definitions_agree_where_they_must():
+    from meteorot_ros.physics.spin import mean_tumbling_angle
+    definitions = _bench("tumbling_definitions")
+    inertia = np.array([1.0, 1.6, 2.1])
+    for w in ([0.2, 0.3, 1.0], [1.0, 0.2, 0.3], [0.02, 0.01, 1.0]):
+        mean_lw, final, nutation = definitions.angles(inertia, np.array(w), 512)
+        assert mean_lw == pytest.approx(mean_tumbling_angle(inertia, np.array(w)), abs=0.02)
+        assert 0.0 < final < 90.0 and mean_lw < nutation < 90.0
+    # the nutation angle's time mean, against Euler's equations integrated directly
+    from scipy.integrate import solve_ivp
+    w0 = np.array([0.3, 0.2, 1.0])
+
+    def euler(t, w):
+        i1, i2, i3 = inertia
+        return [(i2 - i3) * w[1] * w[2] / i1, (i3 - i1) * w[2] * w[0] / i2,
+                (i1 - i2) * w[0] * w[1] / i3]
+    times = np.linspace(0.0, 2000.0, 200001)
+    w = solve_ivp(euler, (0.0, 2000.0), w0, t_eval=times, rtol=1e-11, atol=1e-12).y.T
+    l = w * inertia
+    direct = np.degrees(np.arccos(np.abs(l[:, 2]) / np.linalg.norm(l, axis=1))).mean()
+    assert definitions.angles(inertia, w0, 512)[2] == pytest.approx(direct, abs=0.05)
