@@ -58,6 +58,58 @@ def _statistics(f, tumbling, v, lam):
             "lam": np.mean(lam, axis=-1)}
 
 
+def drift_free(new: list[dict], old: list[dict]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each variant flight's f and tumbling angle with its integrator's drift taken
+    out: (mask, f, tumbling). The drift acts in free flight, where the carried
+    E and L are exact, so the flight's final polhode is the one with the
+    carried E and |L|: f scales as sqrt(E) at a fixed polhode shape, and the
+    tumbling angle depends on the inertia and Id = |L|^2 / 2E alone (its
+    principal moments are those of the committed flight of the same draw).
+    Flights whose carried E ended <= 0 are masked out."""
+    from meteorot_ros.physics.spin import mean_tumbling_angle, torque_free_amplitudes
+    mask = np.zeros(len(new), dtype=bool)
+    f = np.full(len(new), np.nan)
+    tumbling = np.full(len(new), np.nan)
+    for k, (r, o) in enumerate(zip(new, old)):
+        e, l = r["energy_drift"], r["angular_momentum_drift"]
+        if not (math.isfinite(e) and math.isfinite(l) and e > -1.0 and l > -1.0):
+            continue
+        inertia = np.array([o["inertia_1"], o["inertia_2"], o["inertia_3"]])
+        mask[k] = True
+        f[k] = r["spin_frequency"] / math.sqrt(1.0 + e)
+        # a state on the polhode of Id_carried = Id (1 + dL)^-2 (1 + dE), unit |L|
+        dynamic = r["dynamic_inertia"] * (1.0 + e) / (1.0 + l) ** 2
+        if not inertia[0] < dynamic < inertia[2]:
+            tumbling[k] = 0.0                   # principal-axis rotation
+            continue
+        amplitudes, dn_axis, _, _ = torque_free_amplitudes(inertia, 1.0, 0.5 / dynamic)
+        w = np.zeros(3)
+        w[dn_axis] = amplitudes[dn_axis]        # tau = 0: sn = 0, cn = dn = 1
+        w[2 - dn_axis] = amplitudes[2 - dn_axis]
+        tumbling[k] = mean_tumbling_angle(inertia, w)
+    return mask, f, tumbling
+
+
+def _drift_effect(new, old, picks_seed: int) -> dict:
+    """Raw over drift-free statistics of the same variant flights (paired, so precise)."""
+    mask, f_free, t_free = drift_free(new, old)
+    if mask.sum() < 10:
+        return {}
+    f = np.array([r["spin_frequency"] for r in new])[mask]
+    t = np.array([r["tumbling_angle"] for r in new])[mask]
+    f_free, t_free = f_free[mask], t_free[mask]
+    picks = np.random.default_rng(picks_seed).integers(f.size, size=(BOOTSTRAP, f.size))
+    out = {"n": int(mask.sum())}
+    for name, q in (("f_low", QUANTILES[0]), ("f_median", QUANTILES[1]), ("f_high", QUANTILES[2])):
+        ratio = np.quantile(f, q) / np.quantile(f_free, q)
+        boot = np.quantile(f[picks], q, axis=1) / np.quantile(f_free[picks], q, axis=1)
+        out[name] = {"ratio": float(ratio), "ratio_err": float(np.std(boot, ddof=1))}
+    shift = np.median(t) - np.median(t_free)
+    boot = np.median(t[picks], axis=1) - np.median(t_free[picks], axis=1)
+    out["tumbling"] = {"shift": float(shift), "shift_err": float(np.std(boot, ddof=1))}
+    return out
+
+
 def paired(variant: list[dict], default: dict, seed: int = 0) -> dict:
     """The paired comparison of one variant's rows with their default flights."""
     pairs = [(r, default[r["index"]]) for r in variant
@@ -93,6 +145,7 @@ def paired(variant: list[dict], default: dict, seed: int = 0) -> dict:
     out["se_log10_f"] = float(lf.std(ddof=1) / math.sqrt(len(lf)))
     out["median_abs_log10_f"] = float(np.median(np.abs(lf)))
     if "energy_drift" in new[0] and "rotations" in new[0] and new[0]["rotations"] > 0:
+        out["drift_effect"] = _drift_effect(new, old, seed + 1)
         e = column(new, "energy_drift")
         l = column(new, "angular_momentum_drift")
         turns = column(new, "rotations")
@@ -171,6 +224,17 @@ def format_report(data: dict) -> str:
                      f"{d['energy_per_rotation_median']:+.1e} | "
                      f"{d['angular_momentum_per_rotation_median']:+.1e} | "
                      f"{d['rotations_median']:.3g} | {p['mean_core_s']:.2f} |")
+    effects = {name: p["drift_effect"] for name, p in data["variants"].items()
+               if p.get("drift_effect")}
+    if effects:
+        lines += ["", "The drift's own effect: each variant flight against itself with the "
+                  "drift taken out (`drift_free`), so chaos cancels:", "",
+                  "| variant | flights | median f, raw / drift-free | f low | f high "
+                  "| median tumbling [deg], raw − drift-free |", "|" + "---|" * 6]
+        for name, d in effects.items():
+            t = d["tumbling"]
+            lines.append(f"| {name} | {d['n']} | {_ratio(d['f_median'])} | {_ratio(d['f_low'])} | "
+                         f"{_ratio(d['f_high'])} | {t['shift']:+.3f} ± {t['shift_err']:.3f} |")
     return "\n".join(lines)
 
 

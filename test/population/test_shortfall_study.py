@@ -99,3 +99,21 @@ def test_the_tumbling_definitions_agree_where_they_must():
     l = w * inertia
     direct = np.degrees(np.arccos(np.abs(l[:, 2]) / np.linalg.norm(l, axis=1))).mean()
     assert definitions.angles(inertia, w0, 512)[2] == pytest.approx(direct, abs=0.05)
+
+
+def test_the_drift_free_spin_is_the_carried_polhode():
+    from meteorot_ros.physics.spin import mean_tumbling_angle
+    inertia = np.array([1.0, 1.6, 2.1])
+    w = np.array([0.3, 0.2, 1.0])
+    l_body = inertia * w
+    dynamic = float(l_body @ l_body) / float(w @ l_body)
+    committed = {"inertia_1": 1.0, "inertia_2": 1.6, "inertia_3": 2.1}
+    tumbling = mean_tumbling_angle(inertia, w)
+    rows = [{"spin_frequency": 10.0, "tumbling_angle": tumbling, "dynamic_inertia": dynamic,
+             "energy_drift": e, "angular_momentum_drift": l} for e, l in
+            ((0.0, 0.0), (0.21, 0.1), (math.nan, 0.0), (-1.5, 0.0))]
+    mask, f, t = report.drift_free(rows, [committed] * 4)
+    assert mask.tolist() == [True, True, False, False]
+    # no drift: nothing changes; E up 21 % and |L| up 10 %: Id (so the tumbling) unchanged
+    assert f[0] == 10.0 and f[1] == pytest.approx(10.0 / 1.1)
+    assert t[0] == pytest.approx(tumbling, abs=0.01) and t[1] == pytest.approx(tumbling, abs=0.01)
