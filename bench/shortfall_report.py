@@ -18,6 +18,7 @@ Table 1 asks of the same configuration relative to our committed study at
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import sys
@@ -249,15 +250,21 @@ def plot(path, folder: Path) -> list[Path]:
     default = committed_rows(size, rows[0]["configuration"], {r["index"] for r in rows})
     variants = sorted({r["variant"] for r in rows}, key=lambda v: (not v.startswith("rk4"), v))
     label = f"{size * 1000:g}mm" if size < 0.01 else f"{size * 100:g}cm"
+    groups = {"rk4": [v for v in variants if v.startswith("rk4")],
+              "causes": [v for v in variants if not v.startswith("rk4")]}
     written = []
-    for field, xlabel, log in (("spin_frequency", "spin frequency f [Hz]", True),
-                               ("tumbling_angle", "tumbling angle [deg]", False)):
+    for (field, xlabel, log), (group, names) in itertools.product(
+            (("spin_frequency", "spin frequency f [Hz]", True),
+             ("tumbling_angle", "tumbling angle [deg]", False)), groups.items()):
+        if not names:
+            continue
         fig, ax = plt.subplots(figsize=(7, 4.5))
-        committed = np.sort([float(r[field]) for r in default.values()
-                             if r["outcome"] == "ejected"])
+        indices = {r["index"] for r in rows if r["variant"] in names}
+        committed = np.sort([float(r[field]) for i, r in default.items()
+                             if i in indices and r["outcome"] == "ejected"])
         ax.plot(committed, np.arange(1, committed.size + 1) / committed.size, "k-", lw=2.5,
                 label=f"default (committed), n = {committed.size}")
-        for name in variants:
+        for name in names:
             x = np.sort([float(r[field]) for r in rows
                          if r["variant"] == name and r["outcome"] == "ejected"])
             ax.plot(x, np.arange(1, x.size + 1) / x.size, lw=1.2, label=f"{name}, n = {x.size}")
@@ -268,12 +275,46 @@ def plot(path, folder: Path) -> list[Path]:
         ax.set_title(f"M2002-050 diffuse, D = {size:g} m: the same draws, one cause changed")
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
-        out = folder / f"{field}_{label}.png"
+        out = folder / f"{field}_{label}_{group}.png"
         fig.tight_layout()
         fig.savefig(out, dpi=110)
         plt.close(fig)
         written.append(out)
     return written
+
+
+def summary_tables(paths) -> str:
+    """The two tables of docs/studies/shortfall.md from several rows files: every
+    rk4 variant (re-flown and drift alone), then the other causes."""
+    rk4 = ["| D | variant | pairs | re-flown: median f | f high | median tumbling [deg] "
+           "| drift alone: median f | f high | median tumbling [deg] | median ΔE/E, "
+           "Δ|L|/|L| per rotation | core-s per flight |", "|" + "---|" * 11]
+    causes = ["| variant | pairs | median f, new / default | f low | f high "
+              "| median tumbling [deg], new − default | median v_ej | core-s per flight |",
+              "|" + "---|" * 8]
+    for path in paths:
+        data = report_data(path)
+        size = f"{data['size'] * 1000:g} mm" if data["size"] < 0.01 else \
+            f"{data['size'] * 100:g} cm"
+        for name, p in data["variants"].items():
+            if "f_median" not in p:
+                continue
+            t = p["tumbling"]
+            shift = f"{t['shift']:+.2f} ± {t['shift_err']:.2f}"
+            if name.startswith("rk4"):
+                d, e = p["drift"], p["drift_effect"]
+                rk4.append(f"| {size} | {name} | {p['n']} | {_ratio(p['f_median'])} | "
+                           f"{_ratio(p['f_high'])} | {shift} | {_ratio(e['f_median'])} | "
+                           f"{_ratio(e['f_high'])} | {e['tumbling']['shift']:+.2f} ± "
+                           f"{e['tumbling']['shift_err']:.2f} | "
+                           f"{d['energy_per_rotation_median']:+.1e}, "
+                           f"{d['angular_momentum_per_rotation_median']:+.1e} | "
+                           f"{p['mean_core_s']:.2f} |")
+            else:
+                causes.append(f"| {name} | {p['n']} | {_ratio(p['f_median'])} | "
+                              f"{_ratio(p['f_low'])} | {_ratio(p['f_high'])} | {shift} | "
+                              f"{_ratio(p['v_ej'])} | {p['mean_core_s']:.2f} |")
+    return "\n".join(rk4) + "\n\n" + "\n".join(causes)
 
 
 def report(path) -> str:
@@ -282,11 +323,25 @@ def report(path) -> str:
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("rows", type=Path)
+    parser.add_argument("rows", type=Path, nargs="+")
+    parser.add_argument("--summary", action="store_true",
+                        help="print the summary tables of all the rows files")
     parser.add_argument("--json", type=Path, help="also write the figures as JSON here")
     parser.add_argument("--plots", type=Path, help="also draw the distributions in this folder")
+    parser.add_argument("--markdown", type=Path, help="also write the tables to this file")
     args = parser.parse_args(argv)
+    if args.summary:
+        print(summary_tables(args.rows))
+        return
+    if len(args.rows) > 1:
+        parser.error("one rows file at a time, except with --summary")
+    args.rows = args.rows[0]
     data = report_data(args.rows)
+    if args.markdown:
+        command = " ".join(["python bench/shortfall_report.py", *(argv or sys.argv[1:])])
+        args.markdown.write_text(f"# Shortfall study, D = {data['size']:g} m\n\nMade by `{command}`"
+                                 f" (docs/studies/shortfall.md explains it).\n\n"
+                                 + format_report(data) + "\n")
     if args.json:
         args.json.write_text(json.dumps(data, indent=1) + "\n")
     if args.plots:

@@ -31,6 +31,7 @@ import argparse
 import dataclasses
 import json
 import math
+import signal
 import sys
 import time
 from multiprocessing import get_context
@@ -176,6 +177,8 @@ def run(args) -> None:
     print(f"{args.variant}: configuration {c}, {len(jobs)} to fly ({len(done)} in "
           f"{args.out})", flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)
+    # SIGTERM ends the pool's workers with it (the with-block terminates them)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     started, core = time.perf_counter(), 0.0
     with get_context("spawn").Pool(args.workers) as pool, args.out.open("a") as sink:
         if jobs and args.variant in ("table48", "facets_x4"):
