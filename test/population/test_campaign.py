@@ -458,7 +458,7 @@ def test_fingerprint_holds_the_resolved_integrator_settings(small_raw, monkeypat
     from meteorot_ros.population.config import fingerprint_digest
     config = parse_config({**small_raw, "integrator": {}})
     before = config.fingerprint()
-    assert before["integrator"] == dataclasses.asdict(IntegratorSettings())
+    assert before["integrator"] == IntegratorSettings().resolved()
     assert set(before["integrator"]) == {"rtol", "outer_radius", "max_steps", "max_time",
                                          "initial_step", "table_resolution",
                                          "principal_tolerance", "method",

@@ -31,7 +31,7 @@ def test_params_file_records_the_resolved_integrator(tmp_path, rock_mesh, monkey
     from meteorot_ros.physics.ejection import IntegratorSettings
     path = _params_file(tmp_path / "params.yaml", rock_mesh, count=3, rtol=0.0)
     provenance = read_provenance(path)
-    assert provenance["integrator"] == dataclasses.asdict(IntegratorSettings())
+    assert provenance["integrator"] == IntegratorSettings().resolved()
     assert provenance["kernel"].keys() == {"dynamics", "direction_table"}
     assert len(provenance["fingerprint_sha256"]) == 16
     assert load_param_file(path)["simulator"]["rtol"] == 0.0     # the ROS file is intact
