@@ -52,7 +52,8 @@ def test_variants_name_what_they_change():
 def _row(i, f, tumbling, mode="SAM", outcome="ejected", **extra):
     return {"index": i, "variant": "v", "outcome": outcome, "spin_frequency": f,
             "tumbling_angle": tumbling, "ejection_velocity": 10.0 + i, "rotation_mode": mode,
-            "core_s": 1.0, **extra}
+            "core_s": 1.0, "inertia_1": 1.0, "inertia_2": 1.6, "inertia_3": 2.1,
+            "dynamic_inertia": 1.8, **extra}
 
 
 def test_paired_statistics_are_those_of_the_rows():
@@ -73,6 +74,9 @@ def test_paired_statistics_are_those_of_the_rows():
     assert p["lam"]["new"] == pytest.approx(49 / 199) and p["lam"]["old"] == 0.0
     assert p["mean_log10_f"] == pytest.approx(math.log10(2.0))
     assert p["drift"]["energy_per_rotation_median"] == pytest.approx(1e-7)
+    # the drift's own effect on f: E up 0.1 % -> f / sqrt(1.001) without it
+    assert p["drift_effect"]["f_median"]["ratio"] == pytest.approx(math.sqrt(1.001))
+    assert p["drift_effect"]["n"] == 199
     # the bounds are the 2.275 % and 97.725 % quantiles of the paired flights
     paired_f = np.delete(f, 7)
     assert p["f_high"]["old"] == pytest.approx(np.quantile(paired_f, 0.97725))
