@@ -21,7 +21,6 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-from scipy.special import ellipj
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -30,19 +29,13 @@ FOLDERS = (ROOT / "studies/kernel4/table1_cm_dm", ROOT / "studies/kernel4/table1
 
 def angles(inertia, w, samples: int) -> tuple[float, float, float]:
     """(mean angle(L, w), final angle(L, w), mean nutation angle) [deg] of one state."""
-    from meteorot_ros.physics.spin import torque_free_amplitudes
+    from meteorot_ros.physics.spin import polhode
     l_body = inertia * w
     l_norm = float(np.linalg.norm(l_body))
     energy = 0.5 * float(w @ l_body)
     final = float(np.degrees(np.arccos(np.clip(l_body @ w / (l_norm * np.linalg.norm(w)),
                                                -1.0, 1.0))))
-    amplitudes, dn_axis, m, quarter = torque_free_amplitudes(inertia, l_norm, energy)
-    tau = (np.arange(samples) + 0.5) * (quarter / samples)
-    sn, cn, dn, _ = ellipj(tau, m)
-    comp = np.empty((samples, 3))
-    comp[:, 1] = amplitudes[1] * sn
-    comp[:, dn_axis] = amplitudes[dn_axis] * dn
-    comp[:, 2 - dn_axis] = amplitudes[2 - dn_axis] * cn
+    comp, dn_axis = polhode(inertia, l_norm, energy, samples)
     lw = comp * inertia
     cos_lw = np.sum(lw * comp, axis=1) / (np.linalg.norm(lw, axis=1) * np.linalg.norm(comp, axis=1))
     mean_lw = float(np.degrees(np.arccos(np.clip(cos_lw, -1.0, 1.0))).mean())

@@ -118,6 +118,20 @@ def torque_free_amplitudes(inertia, angular_momentum: float, energy: float):
     return amplitudes, dn_axis, m, float(ellipk(m))
 
 
+def polhode(inertia, angular_momentum: float, energy: float, samples: int):
+    """Body-frame w at `samples` times uniform over a quarter period of the
+    torque-free motion (midpoints), and which component is the dn one (the
+    axis the body turns about: 2 in SAM, 0 in LAM)."""
+    amplitudes, dn_axis, m, quarter = torque_free_amplitudes(inertia, angular_momentum, energy)
+    tau = (np.arange(samples) + 0.5) * (quarter / samples)
+    sn, cn, dn, _ = ellipj(tau, m)
+    components = np.empty((samples, 3))
+    components[:, 1] = amplitudes[1] * sn
+    components[:, dn_axis] = amplitudes[dn_axis] * dn
+    components[:, 2 - dn_axis] = amplitudes[2 - dn_axis] * cn
+    return components, dn_axis
+
+
 def mean_tumbling_angle(inertia, w_body, samples: int = TUMBLING_SAMPLES) -> float:
     """Time-mean angle between L and w over the torque-free motion [deg]."""
     inertia = np.asarray(inertia, dtype=float)
@@ -127,13 +141,7 @@ def mean_tumbling_angle(inertia, w_body, samples: int = TUMBLING_SAMPLES) -> flo
     energy = 0.5 * fixed_order.dot(w, l_body)
     if l == 0.0 or energy == 0.0:
         return math.nan
-    amplitudes, dn_axis, m, quarter = torque_free_amplitudes(inertia, l, energy)
-    tau = (np.arange(samples) + 0.5) * (quarter / samples)
-    sn, cn, dn, _ = ellipj(tau, m)
-    components = np.empty((samples, 3))
-    components[:, 1] = amplitudes[1] * sn
-    components[:, dn_axis] = amplitudes[dn_axis] * dn
-    components[:, 2 - dn_axis] = amplitudes[2 - dn_axis] * cn
+    components, _ = polhode(inertia, l, energy, samples)
     lw = components * inertia
     cos = np.sum(lw * components, axis=1) / (
         fixed_order.row_norms(lw) * fixed_order.row_norms(components))

@@ -33,7 +33,7 @@ import numpy as np
 from numba import njit
 
 from .dynamics import (DYNAMIC_SIZE, FAILED, FELL_BACK, REACHED_OUTER, SEGMENT_END, STEP_LIMIT,
-                       rhs, secant_bracket)
+                       _normalise_quaternion, rhs, secant_bracket)
 
 SAFETY = 0.9
 GROW = -0.2
@@ -62,13 +62,6 @@ def rk4_step(y, f0, h, k2, k3, k4, scratch, out, flight):
     sixth = h / 6.0
     for j in range(n):
         out[j] = y[j] + sixth * (f0[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
-
-
-@njit(cache=True)
-def _normalise_quaternion(y):
-    norm = math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
-    for j in range(6, 10):
-        y[j] /= norm
 
 
 @njit(cache=True)
