@@ -10,6 +10,8 @@ reference (mean log10 f ratio +- standard error, v_ej, tumbling angle, KS p).
 
     .venv/bin/python bench/bench_kernels.py --per-size 0.001:5 0.01:50 0.1:100
     .venv/bin/python bench/bench_kernels.py --variant splitting_radius=1.3,steps_per_rotation=8
+    .venv/bin/python bench/bench_kernels.py --per-size 0.1:200 --variant "" \
+        --variant method=averaging --reference docs/studies/kernel_accuracy/bench_10cm.json
 """
 
 from __future__ import annotations
@@ -37,11 +39,17 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=2014)
     parser.add_argument("--shapes", default=str(REPO / "shapes"))
     parser.add_argument("--json", default=None)
+    parser.add_argument("--reference", default=None,
+                        help="a --json file of an earlier run on the same draws (the same "
+                             "--per-size, --interactions, --seed): pair with its reference "
+                             "flights instead of flying the reference and DOP853 1e-6")
     args = parser.parse_args(argv)
     counts = {float(s): int(n) for s, n in (x.split(":") for x in args.per_size)}
     variants = [kernel_bench.parse_variant(v) for v in (args.variant or [""])]
+    reference = (json.loads(Path(args.reference).read_text())["rows"]
+                 if args.reference else None)
     result = kernel_bench.run(counts, args.interactions, variants, args.ref_rtol, args.workers,
-                              args.seed, args.shapes)
+                              args.seed, args.shapes, reference)
     print(kernel_bench.format_result(result))
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=1))

@@ -21,8 +21,9 @@ def register(subparsers) -> None:
                         help="also time the first N shapes of each library set and measure "
                              "their table error (default %(default)s; 0: skip)")
     parser.add_argument("--kernels", action="store_true",
-                        help="instead: the default integrator against the opt-in splitting "
-                             "method on campaign draws of the library shapes (cost per "
+                        help="instead: DOP853, the default integrator (the splitting) and "
+                             "the opt-in rotation-averaged far field (method averaging) "
+                             "on campaign draws of the library shapes (cost per "
                              "ejection per size as ratios to the baseline, paired accuracy "
                              "against DOP853 at rtol 1e-7); --count draws per interaction at "
                              "1 cm, 2x at 10 cm, --count / 5 at 1 mm. More options: "
@@ -38,7 +39,8 @@ def run(args) -> int:
     if args.kernels:
         from . import kernel_bench
         result = kernel_bench.run({0.001: max(1, args.count // 5), 0.01: args.count,
-                                   0.1: 2 * args.count})
+                                   0.1: 2 * args.count},
+                                  variants=(None, {"method": "averaging"}))
         print(kernel_bench.format_result(result))
         Path(args.out).write_text(json.dumps(result, indent=1))
         print(f"\nwritten: {args.out}")

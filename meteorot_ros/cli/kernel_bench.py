@@ -25,6 +25,7 @@ from ..resources import shapes_directory
 FIELDS = ("outcome", "spin_frequency", "ejection_velocity", "tumbling_angle", "l_flow_angle",
           "steps")
 WARM_UP = {"max_steps": 200, "splitting_radius": 1.0}      # both kernels run in 200 steps
+# (the averaging kernels are compiled by `AveragingLeg` before every such flight)
 GOALS = {0.001: 0.28, 0.01: 0.04, 0.1: 0.01}      # the speed goals: mean core-s per ejection
 
 
@@ -72,12 +73,14 @@ def _fly(config, ctx, c, i, settings):
     row = {"configuration": c, "index": i, "size": conf.size,
            "interaction": conf.interaction, "shape": body.name}
     for name, s in settings.items():
+        diagnostics = {}
         start = time.process_time()
         state = eject(body, config.comet, ctx.gas[conf.gas], conf.interaction,
                       Release(draw.r_au, draw.true_anomaly), np.array(draw.attitude),
-                      settings=s, table=table)
+                      settings=s, table=table, diagnostics=diagnostics)
         row[name] = {"core_s": time.process_time() - start,
-                     **{f: getattr(state, f) for f in FIELDS}}
+                     **{f: getattr(state, f) for f in FIELDS},
+                     **{k: v for k, v in diagnostics.items() if k.startswith("averaged")}}
     return row
 
 
@@ -126,8 +129,10 @@ def summarise(rows, methods, yardstick):
         line = {"size": size, "n": len(sub), "methods": {}}
         for name in methods:
             cost = sum(r[name]["core_s"] for r in sub) / len(sub)
+            averaged = [r for r in sub if r[name].get("averaged_stretches", 0) > 0]
             line["methods"][name] = {"mean_core_s": cost, "over_yardstick": cost / yardstick,
                                      "mean_steps": sum(r[name]["steps"] for r in sub) / len(sub),
+                                     "averaged_share": len(averaged) / len(sub),
                                      **({} if name == "ref" else {"paired": _paired(sub, name)})}
         out.append(line)
     return out
@@ -143,6 +148,8 @@ def format_summary(summary, yardstick, methods):
             m = line["methods"][name]
             text = (f"  {name:>10}: {m['mean_core_s']:.4f} core-s/ejection "
                     f"({m['over_yardstick']:.4f} x yardstick), {m['mean_steps']:.0f} steps")
+            if m.get("averaged_share"):
+                text += f", {100 * m['averaged_share']:.0f} % of flights averaged"
             p = m.get("paired")
             if p and p["n"] >= 2:
                 ks = p["ks_p"]
@@ -164,17 +171,38 @@ def parse_variant(text: str) -> dict:
     """'splitting_radius=1.3,steps_per_rotation=8' -> splitting overrides."""
     overrides = {}
     for item in filter(None, text.split(",")):
-        key, value = item.split("=")
-        overrides[key.strip()] = float(value)
+        key, value = (part.strip() for part in item.split("="))
+        try:
+            overrides[key] = int(value) if value.lstrip("-").isdigit() else float(value)
+        except ValueError:
+            overrides[key] = value          # a name, e.g. method=averaging
     return overrides
 
 
+def attach_reference(rows, stored_rows):
+    """Give each row the "ref" flight of the same draw in a stored run (the same
+    sizes, seed and interactions: configuration and index name the same draw);
+    ValueError if a draw is missing there or its shape differs."""
+    stored = {(r["configuration"], r["index"]): r for r in stored_rows}
+    for row in rows:
+        old = stored.get((row["configuration"], row["index"]))
+        if old is None or old["shape"] != row["shape"] or old["size"] != row["size"]:
+            raise ValueError(f"the stored reference has no flight of draw "
+                             f"{row['configuration']}/{row['index']} ({row['shape']}, "
+                             f"D = {row['size']:g} m)")
+        row["ref"] = old["ref"]
+
+
 def run(counts: dict, interactions=("diffuse", "specular"), variants=(None,), ref_rtol=1e-7,
-        workers=2, seed=2014, shapes=None) -> dict:
+        workers=2, seed=2014, shapes=None, reference=None) -> dict:
     """Fly counts[size] draws per interaction with the reference, the default and each
-    variant (splitting overrides); the figures as a dict (`format_summary` prints them)."""
+    variant (overrides of the default, "splitting"); the figures as a dict
+    (`format_summary` prints them). With `reference` (the rows of an earlier run
+    on the same draws) neither the reference nor DOP853 at rtol 1e-6 is flown:
+    each draw is paired with that run's reference flight."""
     sizes = sorted(counts)
-    methods = {"ref": {"method": "dop853", "rtol": ref_rtol}, "dop853": {"method": "dop853"}}
+    methods = {} if reference is not None else {"ref": {"method": "dop853", "rtol": ref_rtol},
+                                                "dop853": {"method": "dop853"}}
     for k, variant in enumerate(variants):
         methods[f"split{k}"] = {"method": "splitting", **(variant or {})}
     raw = (sizes, list(interactions), seed, str(shapes or shapes_directory()))
@@ -189,6 +217,8 @@ def run(counts: dict, interactions=("diffuse", "specular"), variants=(None,), re
     with get_context("spawn").Pool(workers) as pool:
         results = pool.map(_work, jobs)
     rows = [r for rs, _ in results for r in rs]
+    if reference is not None:
+        attach_reference(rows, reference)
     yard = [y for _, ys in results for y in ys]
     yardstick = sum(yard) / len(yard)
     return {"methods": methods, "yardstick": yard, "mean_yardstick": yardstick,

@@ -49,7 +49,10 @@ def merge(paths):
             methods.setdefault(label, {"settings": _settings(name, data["methods"][name])})
         for row in data["rows"]:
             key = (row["size"], _draws(data), row["configuration"], row["index"])
-            merged = rows.setdefault(key, {k: v for k, v in row.items() if k not in labels})
+            # (a flight of a method this run did not record, e.g. the reference
+            # it was paired with, is a dict too, and is left to its own run)
+            merged = rows.setdefault(key, {k: v for k, v in row.items()
+                                           if k not in labels and not isinstance(v, dict)})
             for name, label in labels.items():
                 if name in row and label not in merged:
                     merged[label] = {**row[name], "over_yardstick": row[name]["core_s"] / yard}
@@ -66,10 +69,16 @@ def describe(settings: dict) -> str:
     r, n = resolved.splitting_radius, resolved.steps_per_rotation
     surface = resolved.surface_steps_per_rotation
     if surface > 0:
-        return f"graded splitting: {surface:g} per rotation inside {r:g} Rc, {n:g} beyond"
-    if r <= 1.0:
-        return f"splitting from the surface, {n:g} per rotation"
-    return f"DOP853 to {r:g} Rc, splitting beyond, {n:g} per rotation"
+        text = f"graded splitting: {surface:g} per rotation inside {r:g} Rc, {n:g} beyond"
+    elif r <= 1.0:
+        text = f"splitting from the surface, {n:g} per rotation"
+    else:
+        text = f"DOP853 to {r:g} Rc, splitting beyond, {n:g} per rotation"
+    if resolved.method == "averaging":
+        text += (f"; averaged beyond {resolved.averaging_radius:g} Rc where eps < "
+                 f"{resolved.averaging_impulse:g} (resonances to order "
+                 f"{resolved.averaging_resonances}, separatrix x{resolved.averaging_separatrix:g})")
+    return text
 
 
 def table(rows, methods) -> str:

@@ -21,6 +21,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from . import dynamics, fixed_order, splitting, step_doubling
+from .averaging_leg import AveragingLeg
 from .body import Body
 from .comet import Comet
 from .drag import DEFAULT_TABLE_RESOLUTION, DirectionTable, INTERACTION_COLUMNS, check_interaction
@@ -38,7 +39,10 @@ class Release:
     true_anomaly: float = math.nan      # [deg]; NaN when not taken from an orbit
 
 
-METHODS = ("dop853", "splitting", "rk4")
+METHODS = ("dop853", "splitting", "rk4", "averaging")
+# the settings that change only the method "averaging" (fingerprints of other methods omit them)
+AVERAGING_SETTINGS = ("averaging_radius", "averaging_impulse", "averaging_separatrix",
+                      "averaging_resonances", "averaging_step")
 
 
 @dataclass(frozen=True)
@@ -58,12 +62,24 @@ class IntegratorSettings:
     # DOP853 at all); "dop853" flies DOP853 all the way; "rk4" flies the
     # classical RK4 with step doubling to tolerance rtol all the way, its two
     # half steps corrected by their difference / 15 with local_extrapolation
-    # (Numerical Recipes' rkqc), nothing projected onto E and L
+    # (Numerical Recipes' rkqc), nothing projected onto E and L; "averaging"
+    # flies as "splitting" and, beyond averaging_radius (Rc), the
+    # rotation-averaged slow equations of `rotation_averaging` wherever its
+    # switch conditions hold (impulse per fast period over |L| below
+    # averaging_impulse, the fast period including that of the resonances
+    # j / k of spin and precession up to k = averaging_resonances; distance
+    # from the separatrix above averaging_separatrix times that impulse),
+    # macro steps of averaging_step of the slow time scales
     method: str = "splitting"
     splitting_radius: float = 1.3
     steps_per_rotation: float = 5.0
     surface_steps_per_rotation: float = 0.0
     local_extrapolation: bool = True
+    averaging_radius: float = 1.3
+    averaging_impulse: float = 0.03
+    averaging_separatrix: float = 3.0
+    averaging_resonances: int = 3
+    averaging_step: float = 0.05
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -78,7 +94,16 @@ class IntegratorSettings:
                   ("table_resolution", self.table_resolution, 2, 1024),
                   ("principal_tolerance", self.principal_tolerance, 0.0, 0.5),
                   ("splitting_radius", self.splitting_radius, 0.0, 1e3),
-                  ("steps_per_rotation", self.steps_per_rotation, 1.0, 1e6))
+                  ("steps_per_rotation", self.steps_per_rotation, 1.0, 1e6),
+                  ("averaging_radius", self.averaging_radius, 0.0, 1e3),
+                  ("averaging_impulse", self.averaging_impulse, 0.0, 1.0),
+                  ("averaging_separatrix", self.averaging_separatrix, 0.0, 1e6),
+                  ("averaging_step", self.averaging_step, 0.0, 1.0))
+        order = self.averaging_resonances
+        if not (isinstance(order, (int, float)) and not isinstance(order, bool)
+                and float(order).is_integer() and 0 <= order <= 12):
+            raise PhysicsInputError(f"integrator setting averaging_resonances must be an integer "
+                                    f"from 0 to 12, got {order!r}")
         if self.surface_steps_per_rotation != 0.0:      # 0: DOP853 inside splitting_radius
             checks += (("surface_steps_per_rotation", self.surface_steps_per_rotation, 1.0, 1e6),)
         for name, value, low, high in checks:
@@ -109,11 +134,15 @@ class IntegratorSettings:
     def resolved(self) -> dict:
         """Every setting by name, defaults included (what changes a trajectory).
 
-        local_extrapolation only where the method is rk4, the one method it
-        changes (so the fingerprints of other campaigns do not hold it)."""
+        local_extrapolation only where the method is rk4 and the averaging_*
+        settings only where it is averaging, the one method each changes (so
+        the fingerprints of other campaigns do not hold them)."""
         settings = dataclasses.asdict(self)
         if self.method != "rk4":
             del settings["local_extrapolation"]
+        if self.method != "averaging":
+            for name in AVERAGING_SETTINGS:
+                del settings[name]
         return settings
 
 
@@ -223,16 +252,17 @@ def eject(body: Body, comet: Comet, gas_model: GasModel, interaction: str, relea
     radial_force = float(rotate(attitude, wrench[:3])[0])        # e = +x at release
     t, steps = 0.0, 0
     counters = np.zeros(step_doubling.DIAGNOSTICS_SIZE)
+    averaged = {}
     if on_sample is not None:
         on_sample(_sample(t, y, params))
     if radial_force <= body.mass * comet.mu / comet.radius ** 2:
         outcome = Outcome.NO_LIFTOFF
     else:
         t, steps, outcome = _fly(y, params, settings, outer, atol, rtol, sample_interval,
-                                 on_sample, counters)
+                                 on_sample, counters, averaged)
     wall_time = time.perf_counter() - started
     if diagnostics is not None:
-        diagnostics.update(flight_diagnostics(y, params.inertia, counters))
+        diagnostics.update(flight_diagnostics(y, params.inertia, counters), **averaged)
     return final_state(body, comet, gas_model, interaction, release, shadowing, settings, y, t,
                        steps, outcome, meteoroid_id, seed, wall_time)
 
@@ -270,13 +300,17 @@ def flight_diagnostics(y: np.ndarray, inertia: np.ndarray, counters: np.ndarray)
             "rotations": float(counters[0]), "rejected_steps": int(counters[1])}
 
 
-def _fly(y, params, settings, outer, atol, rtol, sample_interval, on_sample, counters):
+def _fly(y, params, settings, outer, atol, rtol, sample_interval, on_sample, counters,
+         averaged):
     """Integrate a lifted-off flight in segments; returns (t, steps, outcome).
 
     With method "splitting", DOP853 flies up to splitting_radius Rc (its
     outer-radius stop locates the switch point), the splitting integrator
-    from there on; with "rk4" step-doubling RK4 flies all the way
-    (`counters` accumulates its rotations and rejected steps). Each compiled call makes at most CHUNK_STEPS steps and
+    from there on; "averaging" as "splitting", with averaged stretches
+    beyond averaging_radius (`AveragingLeg`; `averaged` receives its
+    account); with "rk4" step-doubling RK4 flies all the way (`counters`
+    accumulates its rotations and rejected steps). Each compiled call makes
+    at most CHUNK_STEPS steps and
     the next one goes on from exactly where it stopped (the step size, the
     cached derivative or table values carry over), so the chunking never
     changes the trajectory; between calls Python sees signals (Ctrl-C stops
@@ -289,12 +323,13 @@ def _fly(y, params, settings, outer, atol, rtol, sample_interval, on_sample, cou
     derivative = np.empty(dynamics.STATE_SIZE)
     cache = np.empty(splitting.CACHE_SIZE)
     switch, near = math.inf, 0.0
-    if settings.method == "splitting":
+    if settings.method in ("splitting", "averaging"):
         switch = max(settings.splitting_radius * params.nucleus_radius, params.nucleus_radius)
         if settings.surface_steps_per_rotation > 0.0:
             # splitting from the surface, with its own step count inside the switch
             switch, near = params.nucleus_radius, switch
     split, split_fresh = switch <= params.nucleus_radius, True
+    averaging = AveragingLeg(settings, params)
     next_sample, outcome = interval, None
     while outcome is None:
         # samples are taken at the first step at or after each sample time
@@ -307,9 +342,13 @@ def _fly(y, params, settings, outer, atol, rtol, sample_interval, on_sample, cou
             status, t, h, steps, lifted = step_doubling.rk4_segment(
                 y, derivative, steps == 0, t, h, t_stop, soft, steps, step_limit, outer,
                 lifted, rtol, settings.local_extrapolation, counters, params)
+        elif split and (leg := averaging.fly(y, t, t_stop, soft, steps, step_limit,
+                                              outer)) is not None:
+            (status, t, steps), split_fresh = leg, True
         elif split:
+            stop, soft_stop = averaging.stop_for_splitting(t, t_stop, soft)
             status, t, steps, lifted = splitting.split_segment(
-                y, cache, split_fresh, t, t_stop, soft, steps, step_limit, outer,
+                y, cache, split_fresh, t, stop, soft_stop, steps, step_limit, outer,
                 lifted, float(settings.steps_per_rotation), near,
                 float(settings.surface_steps_per_rotation), params)
             split_fresh = False
@@ -330,6 +369,7 @@ def _fly(y, params, settings, outer, atol, rtol, sample_interval, on_sample, cou
             on_sample(_sample(t, y, params))
     if on_sample is not None:
         on_sample(_sample(t, y, params))
+    averaged.update(averaging.diagnostics())
     return t, steps, outcome
 
 

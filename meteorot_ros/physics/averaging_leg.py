@@ -1,0 +1,79 @@
+"""When a flight flies the rotation-averaged far field, and its account of it.
+
+The method "averaging" flies as "splitting" (DOP853 to `splitting_radius`,
+the splitting beyond) and, from `averaging_radius` outward, tries the
+rotation-averaged slow equations of `rotation_averaging`: whenever their
+switch conditions hold at the current state the flight goes on averaged,
+and where they stop holding it goes back to the splitting, trying again
+after RETRY_FRACTION z / |v| of flight time. This module keeps that
+schedule and counts what was averaged (`diagnostics`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import dynamics, rotation_averaging
+
+RETRY_FRACTION = 0.02       # after a refused or ended averaged stretch: splitting for this * z / |v|
+
+
+class AveragingLeg:
+    """The averaged stretches of one flight (inactive unless the method is averaging)."""
+
+    def __init__(self, settings, params):
+        self.active = settings.method == "averaging"
+        self.radius = settings.averaging_radius * params.nucleus_radius
+        self.limits = np.array([settings.averaging_impulse, settings.averaging_separatrix,
+                                settings.averaging_resonances], dtype=float)
+        self.step = float(settings.averaging_step)
+        self.params = params
+        self.next_try = 0.0
+        self.record = np.zeros(3)          # macro steps, averaged time, rotations not resolved
+        self.stretches = 0
+        self.entry_radius = math.nan       # z of the first averaged stretch's start [Rc]
+        self.averaged_distance = 0.0       # sum over stretches of the z flown averaged [Rc]
+        if self.active:
+            rotation_averaging.compile_kernels(params)
+
+    def stop_for_splitting(self, t: float, t_stop: float, soft: bool):
+        """(t_stop, soft) for the next splitting segment from t: it ends by the next try."""
+        if self.active and t < self.next_try < t_stop:
+            return self.next_try, True
+        return t_stop, soft
+
+    def fly(self, y, t, t_stop, soft, steps, step_limit, outer):
+        """An averaged stretch from y if one is due and the conditions hold there:
+        (status, t, steps), or None (fly the splitting)."""
+        if not self.active or t < self.next_try:
+            return None
+        z = float(np.linalg.norm(y[0:3]))
+        result = None
+        if z >= self.radius and rotation_averaging.entry_holds(y, self.limits, self.params):
+            status, t, steps = rotation_averaging.averaged_segment(
+                y, t, t_stop, soft, steps, step_limit, outer, self.step, self.limits,
+                self.params, self.record)
+            self.stretches += 1
+            rc = self.params.nucleus_radius
+            if self.stretches == 1:
+                self.entry_radius = z / rc
+            self.averaged_distance += (float(np.linalg.norm(y[0:3])) - z) / rc
+            if status == rotation_averaging.LEFT_AVERAGING:
+                status = dynamics.SEGMENT_END
+            elif status == dynamics.SEGMENT_END:
+                return status, t, steps     # a sample or time stop: try again at once
+            result = status, t, steps
+        speed = float(np.linalg.norm(y[3:6]))
+        z = float(np.linalg.norm(y[0:3]))
+        self.next_try = t + (RETRY_FRACTION * z / speed if speed > 0.0 else 0.0)
+        return result
+
+    def diagnostics(self) -> dict:
+        if not self.active:
+            return {}
+        return {"averaged_stretches": self.stretches, "averaged_from": self.entry_radius,
+                "averaged_distance": self.averaged_distance,
+                "averaged_steps": int(self.record[0]), "averaged_time": float(self.record[1]),
+                "averaged_rotations": float(self.record[2])}
