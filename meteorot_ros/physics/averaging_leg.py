@@ -5,8 +5,10 @@ the splitting beyond) and, from `averaging_radius` outward, tries the
 rotation-averaged slow equations of `rotation_averaging`: whenever their
 switch conditions hold at the current state the flight goes on averaged,
 and where they stop holding it goes back to the splitting, trying again
-after RETRY_FRACTION z / |v| of flight time. This module keeps that
-schedule and counts what was averaged (`diagnostics`).
+later (`_wait`: at least RETRY_FRACTION z / |v| of flight time; a try
+costs one table lookup, and the torus quadrature only where that cheap
+estimate passes). This module keeps that schedule and counts what was
+averaged (`diagnostics`).
 """
 
 from __future__ import annotations
@@ -50,8 +52,11 @@ class AveragingLeg:
         if not self.active or t < self.next_try:
             return None
         z = float(np.linalg.norm(y[0:3]))
+        estimate, plain = (rotation_averaging.entry_impulse(y, self.limits, self.params)
+                           if z >= self.radius else (math.inf, math.inf))
         result = None
-        if z >= self.radius and rotation_averaging.entry_holds(y, self.limits, self.params):
+        if estimate < self.limits[0] and rotation_averaging.entry_holds(y, self.limits,
+                                                                        self.params):
             status, t, steps = rotation_averaging.averaged_segment(
                 y, t, t_stop, soft, steps, step_limit, outer, self.step, self.limits,
                 self.params, self.record)
@@ -65,10 +70,25 @@ class AveragingLeg:
             elif status == dynamics.SEGMENT_END:
                 return status, t, steps     # a sample or time stop: try again at once
             result = status, t, steps
-        speed = float(np.linalg.norm(y[3:6]))
-        z = float(np.linalg.norm(y[0:3]))
-        self.next_try = t + (RETRY_FRACTION * z / speed if speed > 0.0 else 0.0)
+            plain = math.inf
+        self.next_try = t + self._wait(y, plain)
         return result
+
+    def _wait(self, y, estimate: float) -> float:
+        """Flight time to the next try: RETRY_FRACTION z / |v|, or longer where the
+        estimated impulse away from resonances (`entry_impulse`'s second value)
+        says the conditions cannot hold before: it falls with the gas pressure,
+        as z^-2, so it reaches the limit near z sqrt(eps / limit); half of the
+        way there (and to averaging_radius from inside it). Near a resonance
+        the next try is the earliest: nu moves on with E and |L|."""
+        z = float(np.linalg.norm(y[0:3]))
+        speed = float(np.linalg.norm(y[3:6]))
+        if not speed > 0.0:
+            return 0.0
+        target = self.radius
+        if math.isfinite(estimate) and estimate > self.limits[0]:
+            target = max(target, z * math.sqrt(estimate / self.limits[0]))
+        return max(RETRY_FRACTION * z, 0.5 * (target - z)) / speed
 
     def diagnostics(self) -> dict:
         if not self.active:

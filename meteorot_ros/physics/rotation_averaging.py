@@ -52,8 +52,8 @@ import numpy as np
 from numba import njit
 
 from .drag import table_lookup
-from .dynamics import (FAILED, FELL_BACK, REACHED_OUTER, SEGMENT_END, STEP_LIMIT, gas_state,
-                       secant_bracket)
+from .dynamics import (FAILED, FELL_BACK, REACHED_OUTER, SEGMENT_END, STEP_LIMIT, body_wrench,
+                       gas_state, secant_bracket)
 
 POLHODE_SAMPLES = 24        # time-uniform points over one polhode period
 PRECESSION_SAMPLES = 16     # angles of the body about L
@@ -170,21 +170,15 @@ def averaged_rates(s, dn_sign, points, angles, flight, rates, info):
     else:
         px, py, pz = _perpendicular(lx, ly, lz)
     qx, qy, qz = ly * pz - lz * py, lz * px - lx * pz, lx * py - ly * px     # L x e_perp
-    period, sam = polhode_points(inertia, l, s[9], dn_sign, points)
+    torus_measures(s, dn_sign, points, inertia, info)
     s2 = flight.size * flight.size
     s3 = s2 * flight.size
     f = np.zeros(3)       # (along L, e_perp, L x e_perp)
     mt = np.zeros(3)
-    e_dot, m_max, w_sum, precession = 0.0, 0.0, 0.0, 0.0
+    e_dot, m_max = 0.0, 0.0
     n_phi = angles.shape[0]
-    ia, ib = (0, 1) if sam else (1, 2)          # the axes other than the dn axis
     for j in range(points.shape[0]):
         w0, w1, w2 = points[j, 0], points[j, 1], points[j, 2]
-        w_sum += math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-        wa, wb = points[j, ia], points[j, ib]
-        den = (inertia[ia] * wa) ** 2 + (inertia[ib] * wb) ** 2
-        if den > 0.0:       # the rate of the body about L (Landau & Lifshitz section 37)
-            precession += l * (inertia[ia] * wa * wa + inertia[ib] * wb * wb) / den
         nx, ny, nz = inertia[0] * w0 / l, inertia[1] * w1 / l, inertia[2] * w2 / l
         ax, ay, az = _perpendicular(nx, ny, nz)
         bx, by, bz = ny * az - nz * ay, nz * ax - nx * az, nx * ay - ny * ax
@@ -214,8 +208,24 @@ def averaged_rates(s, dn_sign, points, angles, flight, rates, info):
     rates[7] = ms * (mt[0] * ly + mt[1] * py + mt[2] * qy)
     rates[8] = ms * (mt[0] * lz + mt[1] * pz + mt[2] * qz)
     rates[9] = ms * e_dot
-    # rotation number: turns of the body about L per polhode period
     info[0] = p * s3 * math.sqrt(m_max) / l
+
+
+@njit(cache=True)
+def torus_measures(s, dn_sign, points, inertia, info):
+    """The torque-free motion of s's E and |L|, no table: its polhode points into
+    points, and info[1:6] (see `averaged_rates`)."""
+    l = math.sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8])
+    period, sam = polhode_points(inertia, l, s[9], dn_sign, points)
+    w_sum, precession = 0.0, 0.0
+    ia, ib = (0, 1) if sam else (1, 2)          # the axes other than the dn axis
+    for j in range(points.shape[0]):
+        w0, w1, w2 = points[j, 0], points[j, 1], points[j, 2]
+        w_sum += math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+        wa, wb = points[j, ia], points[j, ib]
+        den = (inertia[ia] * wa) ** 2 + (inertia[ib] * wb) ** 2
+        if den > 0.0:       # the rate of the body about L (Landau & Lifshitz section 37)
+            precession += l * (inertia[ia] * wa * wa + inertia[ib] * wb * wb) / den
     info[1] = abs(l * l - 2.0 * s[9] * inertia[1]) / (l * l)
     info[2] = period
     info[3] = w_sum / points.shape[0]
@@ -377,6 +387,32 @@ def macro_step(s, k1, step_fraction):
 
 
 @njit(cache=True)
+def entry_impulse(y, limits, flight):
+    """An estimate of the switch impulse at the full state y, without the torus
+    quadrature: `switch_impulse` with y's own torque in place of the largest
+    over the torus (one table lookup); and the same without the resonances.
+    (inf, inf) where there is no spin, (inf, estimate) where the separatrix
+    condition fails on that estimate already."""
+    if not (y[13] > 0.0):
+        return math.inf, math.inf
+    s = np.empty(SLOW_SIZE)
+    slow_state(y, s)
+    l = _norm3(s, 6)
+    if not l > 0.0:
+        return math.inf, math.inf
+    info = np.empty(INFO_SIZE)
+    torus_measures(s, dn_sign(y, flight.inertia), np.empty((POLHODE_SAMPLES, 3)),
+                   flight.inertia, info)
+    wrench = np.empty(6)
+    body_wrench(y, flight, wrench)
+    info[0] = math.sqrt(wrench[3] ** 2 + wrench[4] ** 2 + wrench[5] ** 2) / l
+    plain = switch_impulse(info, 0)
+    if not info[1] > limits[1] * info[0] * info[2]:
+        return math.inf, plain
+    return switch_impulse(info, int(limits[2])), plain
+
+
+@njit(cache=True)
 def entry_holds(y, limits, flight):
     """Whether the switch conditions hold at the full state y (one averaged evaluation)."""
     if not (y[13] > 0.0):
@@ -492,6 +528,7 @@ def compile_kernels(flight) -> None:
     y[13] = 0.5 * float(np.sum(inertia * y[10:13] ** 2))
     y[14:17] = inertia * y[10:13]
     limits = np.array([1.0, 1.0, 1.0])
+    entry_impulse(y, limits, flight)
     entry_holds(y, limits, flight)
     averaged_segment(y, 0.0, 0.0, True, 0, 1, 3.0 * flight.nucleus_radius, 0.05, limits,
                      flight, np.zeros(3))
