@@ -12,7 +12,12 @@ also carries the phase along the polhode the averaging does not follow), of
 |v_ej / v_default - 1|, of the tumbling and L-flow angle differences; and the
 issue's paired test with the default as the reference.
 
-    .venv/bin/python bench/averaging_report.py docs/studies/averaging/averaging_*.json
+    .venv/bin/python bench/averaging_report.py docs/studies/averaging/averaging_*.json \
+        --plot docs/studies/averaging/averaging_errors.png
+
+A variant with another near field than the default's (e.g. graded splitting)
+differs from the default by the chaos of the surface too, not by the
+averaging alone; its lines say so.
 """
 
 from __future__ import annotations
@@ -34,20 +39,30 @@ def _quantiles(x) -> str:
     return " / ".join(f"{v:.2g}" for v in (np.median(x), np.quantile(x, 0.9), x.max()))
 
 
+def _get(rows, method, field):
+    return np.array([r[method][field] for r in rows])
+
+
+def averaged_flights(data, name):
+    """(default's name, rows ejected by both, rows of flights that averaged)."""
+    default = next(n for n, s in data["methods"].items() if s == {"method": "splitting"})
+    both = [r for r in data["rows"] if r[default]["outcome"] == "ejected"
+            and r[name]["outcome"] == "ejected"]
+    return default, both, [r for r in both if r[name].get("averaged_stretches", 0) > 0]
+
+
 def report(data) -> list[str]:
     from meteorot_ros.cli.kernel_bench import _paired
-    methods = data["methods"]
-    default = next(n for n, s in methods.items() if s == {"method": "splitting"})
     lines = []
-    for name, settings in methods.items():
+    for name, settings in data["methods"].items():
         if settings.get("method") != "averaging":
             continue
-        rows = [r for r in data["rows"]]
+        rows = data["rows"]
         size = rows[0]["size"]
-        both = [r for r in rows if r[default]["outcome"] == "ejected"
-                and r[name]["outcome"] == "ejected"]
-        used = [r for r in both if r[name].get("averaged_stretches", 0) > 0]
-        get = lambda rs, m, f: np.array([r[m][f] for r in rs])
+        default, both, used = averaged_flights(data, name)
+        get = _get
+        near_field = {k: v for k, v in settings.items()
+                      if k != "method" and not k.startswith("averaging")}
         df = get(used, name, "spin_frequency") / get(used, default, "spin_frequency") - 1
         dv = get(used, name, "ejection_velocity") / get(used, default, "ejection_velocity") - 1
         dt = get(used, name, "tumbling_angle") - get(used, default, "tumbling_angle")
@@ -57,6 +72,8 @@ def report(data) -> list[str]:
         failed = [k for k, ok in paired["criteria"].items() if not ok]
         ks = paired["ks_p"]
         lines.append(
+            (f"(another near field than the default's, {json.dumps(near_field)}: the lines "
+             f"below hold its chaos too)\n" if near_field else "") +
             f"D = {size:g} m, {json.dumps(settings)}: {len(used)} of {len(both)} flights "
             f"averaged ({100 * len(used) / len(both):.0f} %), first stretch from a median "
             f"{np.median(start):.1f} Rc (10-90 %: {np.quantile(start, 0.1):.1f}-"
@@ -73,13 +90,52 @@ def report(data) -> list[str]:
     return lines
 
 
+def plot(datas, out) -> None:
+    """Two panels per run's method "averaging" (default settings only): the
+    distribution of |f / f_default - 1| over the averaged flights, and where
+    their first averaged stretch began."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4))
+    for data in datas:
+        name = next((n for n, s in data["methods"].items() if s == {"method": "averaging"}),
+                    None)
+        if name is None:
+            continue
+        default, both, used = averaged_flights(data, name)
+        size = data["rows"][0]["size"]
+        df = np.abs(_get(used, name, "spin_frequency") / _get(used, default, "spin_frequency")
+                    - 1)
+        df = np.sort(np.maximum(df, 1e-8))
+        label = (f"D = {size * 1000:g} mm" if size < 0.01 else f"D = {size * 100:g} cm") + (
+            f" ({len(used)} of {len(both)} averaged)")
+        left.plot(df, np.arange(1, len(df) + 1) / len(df), label=label)
+        start = np.sort(_get(used, name, "averaged_from"))
+        right.plot(start, np.arange(1, len(start) + 1) / len(both), label=label)
+    left.set(xscale="log", xlabel="|f / f_default - 1| at 25 Rc (averaged flights)",
+             ylabel="cumulative fraction", title="the averaging's own error in f")
+    right.set(xlabel="z where the first averaged stretch began [Rc]",
+              ylabel="fraction of all flights", title="where flights go averaged")
+    for axes in (left, right):
+        axes.grid(alpha=0.3)
+        axes.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+
+
 def main(argv=None) -> int:
-    paths = argv if argv is not None else sys.argv[1:]
-    if not paths:
-        print(__doc__, file=sys.stderr)
-        return 2
-    for path in paths:
-        print("\n".join(report(json.loads(Path(path).read_text()))))
+    import argparse
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("runs", nargs="+", help="bench/bench_kernels.py --json files")
+    parser.add_argument("--plot", default=None, help="write the figure here (PNG)")
+    args = parser.parse_args(argv)
+    datas = [json.loads(Path(path).read_text()) for path in args.runs]
+    for data in datas:
+        print("\n".join(report(data)))
+    if args.plot:
+        plot(datas, args.plot)
+        print(f"written: {args.plot}")
     return 0
 
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from . import dynamics, rotation_averaging
 
-RETRY_FRACTION = 0.02       # after a refused or ended averaged stretch: splitting for this * z / |v|
+RETRY_FRACTION = 0.02       # after a refused or ended averaged stretch: at least this * z / |v|
 
 
 class AveragingLeg:

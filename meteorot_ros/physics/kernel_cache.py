@@ -28,7 +28,8 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 # every file of this package that defines a cached kernel (a test checks it)
 KERNEL_SOURCES = (HERE / "drag.py", HERE / "dynamics.py", HERE / "splitting.py",
-                  HERE / "step_doubling.py", HERE / "rotation_averaging.py")
+                  HERE / "step_doubling.py", HERE / "rotation_averaging.py",
+                  HERE / "torque_free.py")
 STAMP_PREFIX = "meteorot-kernels-"
 CACHE_SUFFIXES = (".nbi", ".nbc")
 

@@ -61,7 +61,7 @@ CACHE_SIZE = 13                 # c0..c5 (force, torque per unit pressure), e, r
 
 
 @njit(cache=True, inline="always")
-def _rotate(q0, q1, q2, q3, bx, by, bz):
+def body_to_comet(q0, q1, q2, q3, bx, by, bz):
     """R(q) b (body -> comet) for the quaternion (q0, q1, q2, q3), scalar first."""
     tx = 2.0 * (q2 * bz - q3 * by)
     ty = 2.0 * (q3 * bx - q1 * bz)
@@ -78,7 +78,7 @@ def fill_cache(y, cache, flight):
     ex, ey, ez = rx / z, ry / z, rz / z
     rho, vg = gas_state(z, flight)
     # d = R(q)^T e: the flow direction in the body frame
-    dx, dy, dz = _rotate(y[6], -y[7], -y[8], -y[9], ex, ey, ez)
+    dx, dy, dz = body_to_comet(y[6], -y[7], -y[8], -y[9], ex, ey, ez)
     c = table_lookup(flight.table, dx, dy, dz, flight.column)
     s2 = flight.size * flight.size
     s3 = s2 * flight.size
@@ -97,7 +97,7 @@ def kick(y, cache, dt, mass, inertia):
     u = cache[10] - (y[3] * cache[6] + y[4] * cache[7] + y[5] * cache[8])
     p = cache[9] * u * u if u > 0.0 else 0.0
     q0, q1, q2, q3 = y[6], y[7], y[8], y[9]
-    fx, fy, fz = _rotate(q0, q1, q2, q3, p * cache[0], p * cache[1], p * cache[2])
+    fx, fy, fz = body_to_comet(q0, q1, q2, q3, p * cache[0], p * cache[1], p * cache[2])
     a = dt / mass
     g = dt * cache[11]
     y[3] += a * fx - g * y[0]
@@ -110,7 +110,7 @@ def kick(y, cache, dt, mass, inertia):
     y[10] += d1 / i1
     y[11] += d2 / i2
     y[12] += d3 / i3
-    lx, ly, lz = _rotate(q0, q1, q2, q3, d1, d2, d3)
+    lx, ly, lz = body_to_comet(q0, q1, q2, q3, d1, d2, d3)
     y[14] += lx
     y[15] += ly
     y[16] += lz

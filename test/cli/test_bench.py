@@ -160,6 +160,24 @@ def test_kernel_bench_figures_are_quotients_and_paired_means():
     assert text.count("paired test: met") == 1
     assert kernel_bench.parse_variant("splitting_radius=1.3,steps_per_rotation=8") == {
         "splitting_radius": 1.3, "steps_per_rotation": 8.0}
+    assert kernel_bench.parse_variant("method=averaging,averaging_resonances=2") == {
+        "method": "averaging", "averaging_resonances": 2}
+
+
+def test_a_run_paired_with_a_stored_reference_takes_the_same_draws_only():
+    """`reference`: each row gets the stored run's reference flight of the same
+    (configuration, index); a draw the stored run lacks, or whose shape differs
+    (another seed or size list), is refused by name."""
+    from meteorot_ros.cli import kernel_bench
+    stored = [{"configuration": 0, "index": 3, "size": 0.01, "shape": "clay_03",
+               "ref": {"spin_frequency": 2.0}}]
+    rows = [{"configuration": 0, "index": 3, "size": 0.01, "shape": "clay_03"}]
+    kernel_bench.attach_reference(rows, stored)
+    assert rows[0]["ref"] == {"spin_frequency": 2.0}
+    with pytest.raises(ValueError, match="draw 0/4"):
+        kernel_bench.attach_reference([{**rows[0], "index": 4}], stored)
+    with pytest.raises(ValueError, match="gravel_01"):
+        kernel_bench.attach_reference([{**rows[0], "shape": "gravel_01"}], stored)
 
 
 def test_kernel_report_merges_runs_by_settings_and_times_each_by_its_own_yardstick(tmp_path):

@@ -1,4 +1,5 @@
-"""The rotation-averaged far field (physics/rotation_averaging.py, method "averaging"):
+"""The rotation-averaged far field (physics/rotation_averaging.py and torque_free.py,
+method "averaging"):
 the elliptic functions, the torus quadrature against the exact mean of a constant
 torque and against a brute-force time average of the free rotor, the switch
 conditions, the rebuilt full state, and whole flights."""
@@ -9,13 +10,13 @@ import numpy as np
 import pytest
 from scipy.special import ellipj, ellipk
 
-from meteorot_ros.physics import dynamics, rotation_averaging, splitting
+from meteorot_ros.physics import dynamics, rotation_averaging, splitting, torque_free
 from meteorot_ros.physics.ejection import IntegratorSettings, Release, eject
 from meteorot_ros.physics.errors import PhysicsInputError
 from meteorot_ros.physics.spin import rotate
 from test_splitting import INERTIA, constant_parameters, state
 
-ANGLES = rotation_averaging.precession_angles(rotation_averaging.PRECESSION_SAMPLES)
+ANGLES = torque_free.precession_angles(rotation_averaging.PRECESSION_SAMPLES)
 
 
 def slow(y):
@@ -27,7 +28,7 @@ def slow(y):
 def rates_of(y, params, points=rotation_averaging.POLHODE_SAMPLES, angles=ANGLES):
     rates = np.empty(rotation_averaging.RATES_SIZE)
     info = np.empty(rotation_averaging.INFO_SIZE)
-    rotation_averaging.averaged_rates(slow(y), rotation_averaging.dn_sign(y, params.inertia),
+    rotation_averaging.averaged_rates(slow(y), torque_free.dn_sign(y, params.inertia),
                                       np.empty((points, 3)), angles, params, rates, info)
     return rates, info
 
@@ -35,7 +36,7 @@ def rates_of(y, params, points=rotation_averaging.POLHODE_SAMPLES, angles=ANGLES
 @pytest.mark.parametrize("m", [0.0, 0.3, 0.9, 0.999])
 def test_jacobi_functions_match_scipy(m):
     for u in (0.0, 0.4, 1.7, -2.3, 5.0):
-        sn, cn, dn, quarter = rotation_averaging.jacobi(u, m)
+        sn, cn, dn, quarter = torque_free.jacobi(u, m)
         expected = ellipj(u, m)
         assert np.allclose((sn, cn, dn), expected[:3], atol=1e-13)
         assert quarter == pytest.approx(float(ellipk(m)), rel=1e-13)
@@ -47,8 +48,8 @@ def test_polhode_points_lie_on_the_torque_free_motion(w):
     l = float(np.linalg.norm(INERTIA * y[10:13]))
     energy = y[13]
     points = np.empty((24, 3))
-    sign = rotation_averaging.dn_sign(y, INERTIA)
-    period, sam = rotation_averaging.polhode_points(INERTIA, l, energy, sign, points)
+    sign = torque_free.dn_sign(y, INERTIA)
+    period, sam = torque_free.polhode_points(INERTIA, l, energy, sign, points)
     assert sam == (l * l >= 2 * energy * INERTIA[1])
     assert np.allclose(np.linalg.norm(points * INERTIA, axis=1), l, rtol=1e-12)
     assert np.allclose(0.5 * np.sum(points * points * INERTIA, axis=1), energy, rtol=1e-12)
