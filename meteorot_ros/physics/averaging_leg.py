@@ -37,6 +37,8 @@ class AveragingLeg:
         self.stretches = 0
         self.entry_radius = math.nan       # z of the first averaged stretch's start [Rc]
         self.averaged_distance = 0.0       # sum over stretches of the z flown averaged [Rc]
+        self.resume = False                # the last stretch was cut short, not ended
+        self.entry_spin = np.zeros(7)      # q and w of the state that entered it
         if self.active:
             rotation_averaging.compile_kernels(params)
 
@@ -47,32 +49,37 @@ class AveragingLeg:
         return t_stop, soft
 
     def fly(self, y, t, t_stop, soft, steps, step_limit, outer):
-        """An averaged stretch from y if one is due and the conditions hold there:
-        (status, t, steps), or None (fly the splitting)."""
-        if not self.active or t < self.next_try:
+        """An averaged stretch from y if one is due and the conditions hold there,
+        or the rest of the stretch a sample time or a chunk's step limit cut
+        short: (status, t, steps), or None (fly the splitting)."""
+        if not self.active or (not self.resume and t < self.next_try):
             return None
         z = float(np.linalg.norm(y[0:3]))
-        estimate, plain = (rotation_averaging.entry_impulse(y, self.limits, self.params)
-                           if z >= self.radius else (math.inf, math.inf))
-        result = None
-        if estimate < self.limits[0] and rotation_averaging.entry_holds(y, self.limits,
-                                                                        self.params):
-            status, t, steps = rotation_averaging.averaged_segment(
-                y, t, t_stop, soft, steps, step_limit, outer, self.step, self.limits,
-                self.params, self.record)
+        plain = math.inf
+        if self.resume:
+            # go on from the same slow state, and rebuild the spin from the same
+            # entry state, so that samples and chunks never change the flight
+            y[6:13] = self.entry_spin
+        else:
+            estimate, plain = (rotation_averaging.entry_impulse(y, self.limits, self.params)
+                               if z >= self.radius else (math.inf, math.inf))
+            if not (estimate < self.limits[0]
+                    and rotation_averaging.entry_holds(y, self.limits, self.params)):
+                self.next_try = t + self._wait(y, plain)
+                return None
+            self.entry_spin = y[6:13].copy()
             self.stretches += 1
-            rc = self.params.nucleus_radius
             if self.stretches == 1:
-                self.entry_radius = z / rc
-            self.averaged_distance += (float(np.linalg.norm(y[0:3])) - z) / rc
-            if status == rotation_averaging.LEFT_AVERAGING:
-                status = dynamics.SEGMENT_END
-            elif status == dynamics.SEGMENT_END:
-                return status, t, steps     # a sample or time stop: try again at once
-            result = status, t, steps
-            plain = math.inf
-        self.next_try = t + self._wait(y, plain)
-        return result
+                self.entry_radius = z / self.params.nucleus_radius
+        status, t, steps = rotation_averaging.averaged_segment(
+            y, t, t_stop, soft, steps, step_limit, outer, self.step, self.limits,
+            self.params, self.record)
+        self.averaged_distance += (float(np.linalg.norm(y[0:3])) - z) / self.params.nucleus_radius
+        self.resume = status in (dynamics.SEGMENT_END, dynamics.STEP_LIMIT)
+        if status == rotation_averaging.LEFT_AVERAGING:
+            status = dynamics.SEGMENT_END
+            self.next_try = t + self._wait(y, plain)
+        return status, t, steps
 
     def _wait(self, y, estimate: float) -> float:
         """Flight time to the next try: RETRY_FRACTION z / |v|, or longer where the

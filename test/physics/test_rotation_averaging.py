@@ -218,3 +218,20 @@ def test_an_averaged_flight_agrees_with_the_splitting_and_repeats_bit_for_bit(li
     a, b = averaged.as_row(), again.as_row()
     a.pop("wall_time"), b.pop("wall_time")
     assert a == b
+
+
+def test_samples_do_not_change_an_averaged_flight(library_flight):
+    """Sample times cut averaged stretches short (the simulator streams poses from
+    them); the flight goes on from the same slow state and entry spin, so the
+    final state is the one of the unsampled flight, bit for bit."""
+    settings = IntegratorSettings(method="averaging")
+    plain = eject(**library_flight, settings=settings).as_row()
+    samples = []
+    sampled = eject(**library_flight, settings=settings, sample_interval=200.0,
+                    on_sample=samples.append).as_row()
+    assert len(samples) > 10
+    plain.pop("wall_time"), sampled.pop("wall_time")
+    assert sampled == plain
+    # the poses of an averaged stretch carry the slow state: z grows steadily
+    z = [float(np.linalg.norm(s.position)) for s in samples]
+    assert all(b >= a for a, b in zip(z[1:], z[2:]))
