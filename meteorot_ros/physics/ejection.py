@@ -68,7 +68,8 @@ class IntegratorSettings:
     # switch conditions hold (impulse per fast period over |L| below
     # averaging_impulse, the fast period including that of the resonances
     # j / k of spin and precession up to k = averaging_resonances; distance
-    # from the separatrix above averaging_separatrix times that impulse),
+    # from the separatrix above averaging_separatrix times the impulse of one
+    # polhode period),
     # macro steps of averaging_step of the slow time scales
     method: str = "splitting"
     splitting_radius: float = 1.3

@@ -25,14 +25,16 @@ Fourier series of the illumination, taken by quadrature.
 The slow equations are stepped with the classical RK4, step h at most
 `step_fraction` of each slow time scale (z / |v|, |L| / |dL/dt|,
 E / |dE/dt|, |v| / |dv/dt|). The averaging holds while the motion is
-close to torque-free over one period of the fast motion; `switch_measures`
-gives the two measured conditions, checked before every step:
+close to torque-free over one period of the fast motion; `holds` checks
+the two measured conditions before every step (limits = impulse limit,
+separatrix factor, resonance order):
 
-- impulse: eps = |M|_max T_fast / |L| < `impulse_limit`, where |M|_max is
-  the largest torque over the torus and T_fast the longest of the spin
-  period 2 pi / <|w|> and the polhode period: the relative change of L one
-  fast period can make;
-- separatrix: delta = |L^2 - 2 E I2| / L^2 > `separatrix_factor` * |M|_max
+- impulse: eps = |M|_max T_fast / |L| < the impulse limit (`switch_impulse`),
+  where |M|_max is the largest torque over the torus and T_fast the longest
+  of the spin period 2 pi / <|w|>, the polhode period and, near a resonance
+  between spin and precession, the period of the resonant phase: the
+  relative change of L one fast period can make;
+- separatrix: delta = |L^2 - 2 E I2| / L^2 > the separatrix factor * |M|_max
   T_polhode / |L|, the distance from the separatrix between long- and
   short-axis modes in (E, |L|), against what one polhode period can change
   it by (near the separatrix the polhode period diverges and the two modes'
@@ -41,7 +43,7 @@ gives the two measured conditions, checked before every step:
 Where either fails the flight goes back to the full equations
 (`reconstruct`: a body-frame w and attitude with exactly the slow state's
 E and L, on the polhode of the state that entered the averaging), and comes
-back when both hold again (ejection's `_fly`).
+back when both hold again (`averaging_leg`).
 """
 
 from __future__ import annotations
@@ -54,7 +56,7 @@ from numba import njit
 from .drag import table_lookup
 from .dynamics import (FAILED, FELL_BACK, REACHED_OUTER, SEGMENT_END, STEP_LIMIT, body_wrench,
                        gas_state, secant_bracket)
-from .splitting import body_to_comet
+from .splitting import body_to_comet, quaternion_product, set_attitude
 from .torque_free import (dn_sign, perpendicular, polhode_points, precession_angles, spin_onto,
                           torus_measures)
 
@@ -193,13 +195,8 @@ def reconstruct(y, s, sign, points, inertia):
         p0, (p1, p2, p3) = 0.0, perpendicular(ux, uy, uz)
     norm = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2 + p3 * p3)
     p0, p1, p2, p3 = p0 / norm, p1 / norm, p2 / norm, p3 / norm
-    q0, q1, q2, q3 = y[6], y[7], y[8], y[9]
-    r0 = p0 * q0 - p1 * q1 - p2 * q2 - p3 * q3
-    r1 = p0 * q1 + q0 * p1 + (p2 * q3 - p3 * q2)
-    r2 = p0 * q2 + q0 * p2 + (p3 * q1 - p1 * q3)
-    r3 = p0 * q3 + q0 * p3 + (p1 * q2 - p2 * q1)
-    norm = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3)
-    y[6], y[7], y[8], y[9] = r0 / norm, r1 / norm, r2 / norm, r3 / norm
+    r0, r1, r2, r3 = quaternion_product(p0, p1, p2, p3, y[6], y[7], y[8], y[9])
+    set_attitude(y, r0, r1, r2, r3)
 
 
 @njit(cache=True)

@@ -70,6 +70,23 @@ def body_to_comet(q0, q1, q2, q3, bx, by, bz):
             bz + q0 * tz + (q1 * ty - q2 * tx))
 
 
+@njit(cache=True, inline="always")
+def quaternion_product(a0, a1, a2, a3, b0, b1, b2, b3):
+    """a (x) b for quaternions scalar first (one order of operations for every
+    caller, so that the kernels round alike)."""
+    return (a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
+            a0 * b1 + b0 * a1 + (a2 * b3 - a3 * b2),
+            a0 * b2 + b0 * a2 + (a3 * b1 - a1 * b3),
+            a0 * b3 + b0 * a3 + (a1 * b2 - a2 * b1))
+
+
+@njit(cache=True, inline="always")
+def set_attitude(y, r0, r1, r2, r3):
+    """y's attitude <- the quaternion r, normalised."""
+    norm = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3)
+    y[6], y[7], y[8], y[9] = r0 / norm, r1 / norm, r2 / norm, r3 / norm
+
+
 @njit(cache=True)
 def fill_cache(y, cache, flight):
     """Everything a kick needs at y's position and attitude: one table lookup."""
@@ -180,11 +197,7 @@ def free_rotor(y, h, inertia, l, q):
         s = math.sin(angle) / norm
         # q <- q (x) (c, s L_body)
         p1, p2, p3 = s * l[0], s * l[1], s * l[2]
-        q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
-        q[0] = q0 * c - q1 * p1 - q2 * p2 - q3 * p3
-        q[1] = q0 * p1 + c * q1 + (q2 * p3 - q3 * p2)
-        q[2] = q0 * p2 + c * q2 + (q3 * p1 - q1 * p3)
-        q[3] = q0 * p3 + c * q3 + (q1 * p2 - q2 * p1)
+        q[0], q[1], q[2], q[3] = quaternion_product(q[0], q[1], q[2], q[3], c, p1, p2, p3)
     for k in range(3):
         y[10 + k] = l[k] / inertia[k]
     for k in range(4):
@@ -230,13 +243,8 @@ def project_energy(y, inertia):
     p1, p2, p3 = b2 * a3 - b3 * a2, b3 * a1 - b1 * a3, b1 * a2 - b2 * a1
     norm = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2 + p3 * p3)
     p0, p1, p2, p3 = p0 / norm, p1 / norm, p2 / norm, p3 / norm
-    q0, q1, q2, q3 = y[6], y[7], y[8], y[9]
-    r0 = q0 * p0 - q1 * p1 - q2 * p2 - q3 * p3
-    r1 = q0 * p1 + p0 * q1 + (q2 * p3 - q3 * p2)
-    r2 = q0 * p2 + p0 * q2 + (q3 * p1 - q1 * p3)
-    r3 = q0 * p3 + p0 * q3 + (q1 * p2 - q2 * p1)
-    norm = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3)
-    y[6], y[7], y[8], y[9] = r0 / norm, r1 / norm, r2 / norm, r3 / norm
+    r0, r1, r2, r3 = quaternion_product(y[6], y[7], y[8], y[9], p0, p1, p2, p3)
+    set_attitude(y, r0, r1, r2, r3)
     y[10], y[11], y[12] = b1 / i1, b2 / i2, b3 / i3
 
 
