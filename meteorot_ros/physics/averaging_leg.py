@@ -20,6 +20,9 @@ import numpy as np
 from . import dynamics, rotation_averaging
 
 RETRY_FRACTION = 0.02       # after a refused or ended averaged stretch: at least this * z / |v|
+# a state this close inside averaging_radius counts as on it (a located
+# crossing lands within 1e-11 of a radius, on either side)
+CROSSING_SLACK = 1e-9
 
 
 class AveragingLeg:
@@ -42,6 +45,17 @@ class AveragingLeg:
         if self.active:
             rotation_averaging.compile_kernels(params)
 
+    def inside(self, y) -> bool:
+        """y lies inside averaging_radius, where no try is made."""
+        return self.active and float(np.linalg.norm(y[0:3])) < self.radius * (1.0 - CROSSING_SLACK)
+
+    def boundary(self, y, outer: float) -> float:
+        """The radius at which the next splitting segment stops: averaging_radius
+        while the flight is inside it, so that the first try is made there
+        however the body accelerates on the way (a flight that starts from rest
+        on the surface has no speed to time the try by), else `outer`."""
+        return min(self.radius, outer) if self.inside(y) else outer
+
     def stop_for_splitting(self, t: float, t_stop: float, soft: bool):
         """(t_stop, soft) for the next splitting segment from t: it ends by the next try."""
         if self.active and t < self.next_try < t_stop:
@@ -52,7 +66,7 @@ class AveragingLeg:
         """An averaged stretch from y if one is due and the conditions hold there,
         or the rest of the stretch a sample time or a chunk's step limit cut
         short: (status, t, steps), or None (fly the splitting)."""
-        if not self.active or (not self.resume and t < self.next_try):
+        if not self.active or (not self.resume and (t < self.next_try or self.inside(y))):
             return None
         z = float(np.linalg.norm(y[0:3]))
         plain = math.inf
@@ -86,7 +100,7 @@ class AveragingLeg:
         estimated impulse away from resonances (`entry_impulse`'s second value)
         says the conditions cannot hold before: it falls with the gas pressure,
         as z^-2, so it reaches the limit near z sqrt(eps / limit); half of the
-        way there (and to averaging_radius from inside it). Near a resonance
+        way there. Near a resonance
         the next try is the earliest: nu moves on with E and |L|."""
         z = float(np.linalg.norm(y[0:3]))
         speed = float(np.linalg.norm(y[3:6]))

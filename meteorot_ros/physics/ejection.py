@@ -348,11 +348,14 @@ def _fly(y, params, settings, outer, atol, rtol, sample_interval, on_sample, cou
             (status, t, steps), split_fresh = leg, True
         elif split:
             stop, soft_stop = averaging.stop_for_splitting(t, t_stop, soft)
+            boundary = averaging.boundary(y, outer)
             status, t, steps, lifted = splitting.split_segment(
-                y, cache, split_fresh, t, stop, soft_stop, steps, step_limit, outer,
+                y, cache, split_fresh, t, stop, soft_stop, steps, step_limit, boundary,
                 lifted, float(settings.steps_per_rotation), near,
                 float(settings.surface_steps_per_rotation), params)
             split_fresh = False
+            if status == dynamics.REACHED_OUTER and boundary < outer:
+                status = dynamics.SEGMENT_END       # on averaging_radius: the first try
         else:
             status, t, h, steps, lifted = dynamics.integrate_segment(
                 y, derivative, steps == 0, t, h, t_stop, soft, steps, step_limit,

@@ -235,3 +235,41 @@ def test_samples_do_not_change_an_averaged_flight(library_flight):
     # the poses of an averaged stretch carry the slow state: z grows steadily
     z = [float(np.linalg.norm(s.position)) for s in samples]
     assert all(b >= a for a, b in zip(z[1:], z[2:]))
+
+
+def test_first_try_waits_for_the_averaging_radius_not_for_a_speed(library_flight_state):
+    """A flight that starts from rest on the surface (the splitting from the
+    surface, `surface_steps_per_rotation`) has no speed to time its first try
+    by: inside averaging_radius no try is made and the splitting segment stops
+    on the radius instead."""
+    from meteorot_ros.physics.averaging_leg import AveragingLeg
+    _, params = library_flight_state
+    leg = AveragingLeg(IntegratorSettings(method="averaging", averaging_radius=2.0), params)
+    rest = np.zeros(dynamics.STATE_SIZE)
+    rest[0], rest[6] = params.nucleus_radius, 1.0
+    outer = 25.0 * params.nucleus_radius
+    assert leg.boundary(rest, outer) == pytest.approx(2.0 * params.nucleus_radius)
+    assert leg.fly(rest, 0.0, math.inf, True, 0, 100, outer) is None
+    assert leg.next_try == 0.0 and leg.stop_for_splitting(0.0, 5.0, False) == (5.0, False)
+    on_radius = rest.copy()
+    on_radius[0] = 2.0 * params.nucleus_radius * (1.0 - 1e-11)    # a located crossing
+    assert leg.boundary(on_radius, outer) == outer
+    inactive = AveragingLeg(IntegratorSettings(), params)
+    assert inactive.boundary(rest, outer) == outer
+
+
+def test_an_averaged_flight_from_the_surface_averages_as_early(library_flight):
+    """With the splitting from the surface the averaged stretch starts near the
+    radius where it does with DOP853 inside 1.3 Rc, not at the first chunk's end
+    (11 Rc for this flight, 100,017 steps, before the first try was made on the
+    radius; 229,225 without averaging)."""
+    graded = dict(method="averaging", surface_steps_per_rotation=10)
+    diagnostics = {}
+    averaged = eject(**library_flight, settings=IntegratorSettings(**graded),
+                     diagnostics=diagnostics)
+    split = eject(**library_flight, settings=IntegratorSettings(
+        method="splitting", surface_steps_per_rotation=10))
+    assert averaged.outcome == "ejected" and diagnostics["averaged_stretches"] >= 1
+    assert diagnostics["averaged_from"] < 6.0
+    assert averaged.steps < 0.25 * split.steps
+    assert averaged.spin_frequency == pytest.approx(split.spin_frequency, rel=0.02)
