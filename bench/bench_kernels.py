@@ -43,13 +43,16 @@ def main(argv=None) -> int:
                         help="a --json file of an earlier run on the same draws (the same "
                              "--per-size, --interactions, --seed): pair with its reference "
                              "flights instead of flying the reference and DOP853 1e-6")
+    parser.add_argument("--no-dop853", dest="dop853", action="store_false",
+                        help="fly the reference and the variants only, not DOP853 at rtol 1e-6 "
+                             "(the default before kernel 4)")
     args = parser.parse_args(argv)
     counts = {float(s): int(n) for s, n in (x.split(":") for x in args.per_size)}
     variants = [kernel_bench.parse_variant(v) for v in (args.variant or [""])]
     reference = (json.loads(Path(args.reference).read_text())["rows"]
                  if args.reference else None)
     result = kernel_bench.run(counts, args.interactions, variants, args.ref_rtol, args.workers,
-                              args.seed, args.shapes, reference)
+                              args.seed, args.shapes, reference, args.dop853)
     print(kernel_bench.format_result(result))
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=1))

@@ -194,15 +194,17 @@ def attach_reference(rows, stored_rows):
 
 
 def run(counts: dict, interactions=("diffuse", "specular"), variants=(None,), ref_rtol=1e-7,
-        workers=2, seed=2014, shapes=None, reference=None) -> dict:
-    """Fly counts[size] draws per interaction with the reference, the default and each
-    variant (overrides of the default, "splitting"); the figures as a dict
+        workers=2, seed=2014, shapes=None, reference=None, dop853=True) -> dict:
+    """Fly counts[size] draws per interaction with the reference, DOP853 at rtol
+    1e-6 (the default before kernel 4; not with dop853=False) and each variant
+    (overrides of the default, "splitting"); the figures as a dict
     (`format_summary` prints them). With `reference` (the rows of an earlier run
     on the same draws) neither the reference nor DOP853 at rtol 1e-6 is flown:
     each draw is paired with that run's reference flight."""
     sizes = sorted(counts)
-    methods = {} if reference is not None else {"ref": {"method": "dop853", "rtol": ref_rtol},
-                                                "dop853": {"method": "dop853"}}
+    methods = {} if reference is not None else {"ref": {"method": "dop853", "rtol": ref_rtol}}
+    if reference is None and dop853:
+        methods["dop853"] = {"method": "dop853"}
     for k, variant in enumerate(variants):
         methods[f"split{k}"] = {"method": "splitting", **(variant or {})}
     raw = (sizes, list(interactions), seed, str(shapes or shapes_directory()))
