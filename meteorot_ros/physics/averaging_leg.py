@@ -25,6 +25,12 @@ RETRY_FRACTION = 0.02       # after a refused or ended averaged stretch: at leas
 CROSSING_SLACK = 1e-9
 
 
+def _norm(v) -> float:
+    """|v|, as np.linalg.norm computes it (the same bits) at a fraction of its
+    call's cost: a flight asks for it several times per try."""
+    return math.sqrt(float(v.dot(v)))
+
+
 class AveragingLeg:
     """The averaged stretches of one flight (inactive unless the method is averaging)."""
 
@@ -47,7 +53,7 @@ class AveragingLeg:
 
     def inside(self, y) -> bool:
         """y lies inside averaging_radius, where no try is made."""
-        return self.active and float(np.linalg.norm(y[0:3])) < self.radius * (1.0 - CROSSING_SLACK)
+        return self.active and _norm(y[0:3]) < self.radius * (1.0 - CROSSING_SLACK)
 
     def boundary(self, y, outer: float) -> float:
         """The radius at which the next splitting segment stops: averaging_radius
@@ -68,7 +74,7 @@ class AveragingLeg:
         short: (status, t, steps), or None (fly the splitting)."""
         if not self.active or (not self.resume and (t < self.next_try or self.inside(y))):
             return None
-        z = float(np.linalg.norm(y[0:3]))
+        z = _norm(y[0:3])
         plain = math.inf
         if self.resume:
             # go on from the same slow state, and rebuild the spin from the same
@@ -88,7 +94,7 @@ class AveragingLeg:
         status, t, steps = rotation_averaging.averaged_segment(
             y, t, t_stop, soft, steps, step_limit, outer, self.step, self.limits,
             self.params, self.record)
-        self.averaged_distance += (float(np.linalg.norm(y[0:3])) - z) / self.params.nucleus_radius
+        self.averaged_distance += (_norm(y[0:3]) - z) / self.params.nucleus_radius
         self.resume = status in (dynamics.SEGMENT_END, dynamics.STEP_LIMIT)
         if status == rotation_averaging.LEFT_AVERAGING:
             status = dynamics.SEGMENT_END
@@ -102,8 +108,8 @@ class AveragingLeg:
         as z^-2, so it reaches the limit near z sqrt(eps / limit); half of the
         way there. Near a resonance
         the next try is the earliest: nu moves on with E and |L|."""
-        z = float(np.linalg.norm(y[0:3]))
-        speed = float(np.linalg.norm(y[3:6]))
+        z = _norm(y[0:3])
+        speed = _norm(y[3:6])
         if not speed > 0.0:
             return 0.0
         target = self.radius

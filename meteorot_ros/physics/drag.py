@@ -170,7 +170,7 @@ def cube_map_directions(resolution: int) -> np.ndarray:
     return out / np.linalg.norm(out, axis=-1, keepdims=True)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _catmull_rom(t):
     """The four Catmull-Rom weights at t in [0, 1] (a tuple: no allocation)."""
     t2 = t * t
@@ -179,7 +179,7 @@ def _catmull_rom(t):
             0.5 * (-3.0 * t3 + 4.0 * t2 + t), 0.5 * (t3 - t2))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def table_lookup(table, d0, d1, d2, column):
     """Bicubic (Catmull-Rom) cube-map lookup: (Fx, Fy, Fz, Mx, My, Mz).
 
@@ -236,7 +236,7 @@ def table_lookup(table, d0, d1, d2, column):
     return c0, c1, c2, c3, c4, c5
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def table_coefficients(table, d0, d1, d2, column, out):
     """`table_lookup` into out[0:6] (force, torque), for callers outside the kernel."""
     c = table_lookup(table, d0, d1, d2, column)

@@ -92,7 +92,7 @@ class FlightRecord(NamedTuple):
     log_density: np.ndarray     # ln(rho_gas / Phi) on the grid
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def gas_state(z, flight):
     """(rho_gas, v_gas) at distance z, interpolated in u = sqrt(ln(z/Rc))."""
     speed, log_density = flight.speed, flight.log_density
@@ -110,7 +110,7 @@ def gas_state(z, flight):
     return rho, v
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _wrench(y, flight):
     """Gas force and torque in the body frame at state y, as a 6-tuple."""
     rx, ry, rz = y[0], y[1], y[2]
@@ -133,7 +133,7 @@ def _wrench(y, flight):
     return (c0 * fscale, c1 * fscale, c2 * fscale, c3 * mscale, c4 * mscale, c5 * mscale)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def body_wrench(y, flight, out):
     """Gas force (out[0:3]) and torque (out[3:6]) in the body frame at state y."""
     w = _wrench(y, flight)
@@ -141,7 +141,7 @@ def body_wrench(y, flight, out):
         out[k] = w[k]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _to_comet(y, bx, by, bz):
     """R(q) b for the state's quaternion (body -> comet frame)."""
     qw, qx, qy, qz = y[6], y[7], y[8], y[9]
@@ -152,7 +152,7 @@ def _to_comet(y, bx, by, bz):
             bz + qw * tz + (qx * ty - qy * tx))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def rhs(y, flight, dy):
     """dy/dt of the state (r, v, q, w, E, L), written into dy (inlined into the stepper)."""
     fx, fy, fz, m1, m2, m3 = _wrench(y, flight)
@@ -184,7 +184,7 @@ def rhs(y, flight, dy):
     dy[14], dy[15], dy[16] = _to_comet(y, m1, m2, m3)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _stage_sum(y, h, weights, K, stages, out):
     """out = y + h sum_k weights[k] K[k] over the first `stages` rows of K,
     skipping zero weights (the tableau's 16 zeros below the diagonal, 4 of
@@ -201,7 +201,7 @@ def _stage_sum(y, h, weights, K, stages, out):
         out[j] = y[j] + h * out[j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rk_step(y, f0, h, K, y_new, scratch, A, B, C, flight):
     """One DOP853 step from (y, f0) with step h; K[-1] = f(y_new) (FSAL).
 
@@ -218,7 +218,7 @@ def _rk_step(y, f0, h, K, y_new, scratch, A, B, C, flight):
     rhs(y_new, flight, K[N_STAGES])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _error_norm(y, y_new, K, h, E3, E5, atol, rtol):
     """scipy's DOP853 error norm (mixed 5th/3rd-order estimate) over r, v, q, w.
 
@@ -244,14 +244,14 @@ def _error_norm(y, y_new, K, h, E3, E5, atol, rtol):
     return abs(h) * err5 / math.sqrt(denom * n)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _normalise_quaternion(y):
     norm = math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
     for j in range(6, 10):
         y[j] /= norm
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def set_first_integrals(y, inertia):
     """Fill y[13:17] with E and the comet-frame L of the state's w and q."""
     i1, i2, i3 = inertia[0], inertia[1], inertia[2]
@@ -268,7 +268,7 @@ def set_first_integrals(y, inertia):
 PROJECTION_LIMIT = 1e-3
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def project_first_integrals(y, inertia):
     """Project w onto the carried E and |L|, then turn q so that R(q) I w is along L.
 
@@ -341,7 +341,7 @@ def project_first_integrals(y, inertia):
             _normalise_quaternion(y)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def secant_bracket(h_cross, z_try, outer_radius, h_lo, z_lo, h_hi, z_hi):
     """One secant iteration's bookkeeping when locating z = outer_radius:
     (done, h_lo, z_lo, h_hi, z_hi), done when z_try is within 1e-11 relative."""
@@ -352,7 +352,7 @@ def secant_bracket(h_cross, z_try, outer_radius, h_lo, z_lo, h_hi, z_hi):
     return False, h_lo, z_lo, h_cross, z_try
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _locate_crossing(y, f0, h_step, z_new, outer_radius, K, y_new, y_try, scratch, A, B, C,
                      flight):
     """The step length from the accepted state y at which z reaches
@@ -376,7 +376,7 @@ def _locate_crossing(y, f0, h_step, z_new, outer_radius, K, y_new, y_try, scratc
     return h_cross
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def integrate_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, outer_radius,
                       lifted_off, atol, rtol, A, B, C, E3, E5, flight):
     """Advance y (in place) from t towards t_stop with adaptive DOP853 steps.
@@ -452,7 +452,7 @@ def integrate_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, o
             h = h_step * factor
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rhs_benchmark_loop(y, count, flight):
     """`count` evaluations of the current rhs (the benchmark's figure of the
     current right-hand side; its baseline is the frozen right-hand side in
@@ -466,7 +466,7 @@ def rhs_benchmark_loop(y, count, flight):
     return total
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def table_benchmark_loop(table, column, directions, loops):
     """`loops` passes of compiled table lookups over the given directions."""
     total = 0.0

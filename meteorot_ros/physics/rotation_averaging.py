@@ -66,9 +66,10 @@ SLOW_SIZE = 10              # r, v, L (comet frame), E
 LEFT_AVERAGING = 5          # a segment status: a switch condition failed, full equations next
 INFO_SIZE = 6               # |M|_max / |L|, delta, polhode period, <|w|>, short-axis mode, nu
 RATES_SIZE = SLOW_SIZE
+_LOADED = []                # [True] once `compile_kernels` has loaded the kernels
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def averaged_rates(s, sign, points, angles, flight, rates, info):
     """ds/dt of the slow state s (RATES_SIZE) and what the switch conditions
     (`switch_impulse`, `holds`) are made of into info: the largest torque over
@@ -134,7 +135,7 @@ def averaged_rates(s, sign, points, angles, flight, rates, info):
     info[0] = p * s3 * math.sqrt(m_max) / l
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def slow_state(y, s):
     """The slow state (r, v, carried L, carried E) of a full state y."""
     for k in range(6):
@@ -144,7 +145,7 @@ def slow_state(y, s):
     s[9] = y[13]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def switch_impulse(info, resonance_order):
     """eps = |M|_max T_fast / |L|: T_fast the longest of the spin period, the
     polhode period and, near a resonance nu ~ j / k (k <= resonance_order), the
@@ -158,7 +159,7 @@ def switch_impulse(info, resonance_order):
     return info[0] * t_fast
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def holds(info, limits):
     """Both switch conditions on the measures of `averaged_rates`; limits =
     (impulse limit, separatrix factor, resonance order)."""
@@ -166,7 +167,7 @@ def holds(info, limits):
             and info[1] > limits[1] * info[0] * info[2])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def reconstruct(y, s, sign, points, inertia):
     """A full state y with s's r, v, E and L: w moved onto s's E and |L| from where it
     is (the polhode point of the state that entered the averaging), or, if that
@@ -199,7 +200,7 @@ def reconstruct(y, s, sign, points, inertia):
     set_attitude(y, r0, r1, r2, r3)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rk4(s, h, k1, sign, points, angles, flight, out, k, scratch, info):
     """The classical RK4 step of the slow equations from s (k1 = rates at s) into out."""
     n = s.shape[0]
@@ -219,12 +220,12 @@ def _rk4(s, h, k1, sign, points, angles, flight, out, k, scratch, info):
         out[j] += h * k[j] / 6.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _norm3(a, i):
     return math.sqrt(a[i] * a[i] + a[i + 1] * a[i + 1] + a[i + 2] * a[i + 2])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def macro_step(s, k1, step_fraction):
     """step_fraction of the shortest slow time scale: z / |v|, |v| / |dv/dt|,
     |L| / |dL/dt|, E / |dE/dt|."""
@@ -236,7 +237,7 @@ def macro_step(s, k1, step_fraction):
     return step_fraction * scale
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def entry_impulse(y, limits, flight):
     """An estimate of the switch impulse at the full state y, without the torus
     quadrature: `switch_impulse` with y's own torque in place of the largest
@@ -262,7 +263,7 @@ def entry_impulse(y, limits, flight):
     return switch_impulse(info, int(limits[2])), plain
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def entry_holds(y, limits, flight):
     """Whether the switch conditions hold at the full state y (one averaged evaluation)."""
     if not (y[13] > 0.0):
@@ -279,7 +280,7 @@ def entry_holds(y, limits, flight):
     return holds(info, limits)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def averaged_segment(y, t, t_stop, soft_stop, steps, max_steps, outer_radius, step_fraction,
                      limits, flight, record):
     """Advance the full state y (in place) from t with the rotation-averaged slow
@@ -358,7 +359,7 @@ def averaged_segment(y, t, t_stop, soft_stop, steps, max_steps, outer_radius, st
     return status, t, steps
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _account(record, h, w_mean):
     record[0] += 1.0
     record[1] += h
@@ -370,7 +371,10 @@ def compile_kernels(flight) -> None:
     compiles a kernel with all it calls on its first call, so a segment that ends
     at once is enough. AveragingLeg calls it before a flight, so that a
     campaign's warm-up flight (which never gets far enough out to average) leaves
-    the kernels in numba's disk cache for its workers."""
+    the kernels in numba's disk cache for its workers; once per process (every
+    flight's record has the same numba type)."""
+    if _LOADED:
+        return
     y = np.zeros(17)
     y[0], y[3], y[6] = 2.0 * flight.nucleus_radius, 1.0, 1.0
     y[10:13] = 0.1, 0.2, 0.3
@@ -382,3 +386,4 @@ def compile_kernels(flight) -> None:
     entry_holds(y, limits, flight)
     averaged_segment(y, 0.0, 0.0, True, 0, 1, 3.0 * flight.nucleus_radius, 0.05, limits,
                      flight, np.zeros(3))
+    _LOADED.append(True)

@@ -60,7 +60,7 @@ PROJECT_EVERY = 1
 CACHE_SIZE = 13                 # c0..c5 (force, torque per unit pressure), e, rho, v_gas, gravity/z
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def body_to_comet(q0, q1, q2, q3, bx, by, bz):
     """R(q) b (body -> comet) for the quaternion (q0, q1, q2, q3), scalar first."""
     tx = 2.0 * (q2 * bz - q3 * by)
@@ -70,7 +70,7 @@ def body_to_comet(q0, q1, q2, q3, bx, by, bz):
             bz + q0 * tz + (q1 * ty - q2 * tx))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def quaternion_product(a0, a1, a2, a3, b0, b1, b2, b3):
     """a (x) b for quaternions scalar first (one order of operations for every
     caller, so that the kernels round alike)."""
@@ -80,14 +80,14 @@ def quaternion_product(a0, a1, a2, a3, b0, b1, b2, b3):
             a0 * b3 + b0 * a3 + (a1 * b2 - a2 * b1))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def set_attitude(y, r0, r1, r2, r3):
     """y's attitude <- the quaternion r, normalised."""
     norm = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3)
     y[6], y[7], y[8], y[9] = r0 / norm, r1 / norm, r2 / norm, r3 / norm
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fill_cache(y, cache, flight):
     """Everything a kick needs at y's position and attitude: one table lookup."""
     rx, ry, rz = y[0], y[1], y[2]
@@ -108,7 +108,7 @@ def fill_cache(y, cache, flight):
     cache[12] = z
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def kick(y, cache, dt, mass, inertia):
     """Force, gravity and torque act for dt at fixed r and q (pressure from the current v)."""
     u = cache[10] - (y[3] * cache[6] + y[4] * cache[7] + y[5] * cache[8])
@@ -133,7 +133,7 @@ def kick(y, cache, dt, mass, inertia):
     y[16] += lz
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _axis_turn(l, q, axis, theta):
     """Exact flow of L_a^2 / (2 I_a) over the time that turns the body by
     phi = 2 atan(theta / 2) = theta (1 - theta^2 / 12 + ...) about body axis a.
@@ -167,7 +167,7 @@ def _axis_turn(l, q, axis, theta):
     q[1 + j] = c * qj - s * qi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def free_rotor(y, h, inertia, l, q):
     """Torque-free rotation of y's attitude and w for time h; l, q scratch.
 
@@ -204,7 +204,7 @@ def free_rotor(y, h, inertia, l, q):
         y[6 + k] = q[k]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def project_energy(y, inertia):
     """Move w onto the carried energy E = y[13] at fixed |L|, and turn q with it so
     that the comet-frame L = R(q) I w does not move.
@@ -248,7 +248,7 @@ def project_energy(y, inertia):
     y[10], y[11], y[12] = b1 / i1, b2 / i2, b3 / i3
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def step_size(y, cache, steps_per_rotation, mass, inertia):
     """h = 2 pi / (N w_eff), w_eff = |w| + sqrt(|I^-1 M|); and h at most
     TRANSLATION_FRACTION z / |v| and the time in which the gas force alone
@@ -271,7 +271,7 @@ def step_size(y, cache, steps_per_rotation, mass, inertia):
     return h
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def split_step(y, cache, h, project, l, q, flight):
     """One Strang step K(h/2) D(h) K(h/2); `cache` holds the table values at y on entry
     and at the new y on exit; with `project`, w and q are projected onto the
@@ -287,7 +287,7 @@ def split_step(y, cache, h, project, l, q, flight):
     kick(y, cache, 0.5 * h, flight.mass, flight.inertia)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _locate_crossing(y, cache, h_step, z_new, outer_radius, y_try, cache_try, l, q, flight):
     """Step length from y at which z reaches outer_radius (secant, 1e-11 relative);
     y_try holds the state there."""
@@ -309,7 +309,7 @@ def _locate_crossing(y, cache, h_step, z_new, outer_radius, y_try, cache_try, l,
     return h_cross
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def split_segment(y, cache, fresh, t, t_stop, soft_stop, steps, max_steps, outer_radius,
                   lifted_off, steps_per_rotation, near_radius, near_steps_per_rotation,
                   flight):

@@ -45,7 +45,7 @@ TINY = 1e-30
 DIAGNOSTICS_SIZE = 2            # rotations flown, rejected steps
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rk4_step(y, f0, h, k2, k3, k4, scratch, out, flight):
     """One classical RK4 step of length h from (y, f0 = dy/dt at y) into out."""
     n = y.shape[0]
@@ -64,7 +64,7 @@ def rk4_step(y, f0, h, k2, k3, k4, scratch, out, flight):
         out[j] = y[j] + sixth * (f0[j] + 2.0 * (k2[j] + k3[j]) + k4[j])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def doubled_step(y, f0, h, extrapolate, work, y_new, flight):
     """One step of h taken as one RK4 step and as two of h/2; y_new holds the
     two half steps (corrected by Delta / 15 with `extrapolate`). Returns the
@@ -93,7 +93,7 @@ def doubled_step(y, f0, h, extrapolate, work, y_new, flight):
     return err
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rk4_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, outer_radius,
                 lifted_off, tolerance, extrapolate, diagnostics, flight):
     """Advance y (in place) from t towards t_stop with step-doubling RK4 steps.
@@ -161,7 +161,7 @@ def rk4_segment(y, f0, fresh, t, h, t_stop, soft_stop, steps, max_steps, outer_r
             h = SAFETY * h_step * err ** GROW if err > ERROR_CONDITION else MAX_GROWTH * h_step
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _locate_crossing(y, f0, h_step, z_new, outer_radius, work, y_new, y_try, flight):
     """The step length from y at which z reaches outer_radius (secant iteration
     on single RK4 steps, to 1e-11 relative); y_try holds the state there."""

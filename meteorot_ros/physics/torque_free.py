@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def jacobi(u, m):
     """(sn, cn, dn)(u | m) and K(m) by the arithmetic-geometric mean (Abramowitz &
     Stegun 16.4.3), 0 <= m < 1."""
@@ -40,7 +40,7 @@ def jacobi(u, m):
     return sn, cn, dn, quarter
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def polhode_points(inertia, l, energy, sign, points):
     """Body-frame w at POLHODE_SAMPLES times uniform over one full period of the
     torque-free motion with |L| = l and energy E (the loop about the dn axis whose
@@ -77,7 +77,7 @@ def polhode_points(inertia, l, energy, sign, points):
     return period, sam
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def precession_angles(count):
     """(count, 2): cos and sin of count angles uniform over a turn (midpoints)."""
     angles = np.empty((count, 2))
@@ -87,7 +87,7 @@ def precession_angles(count):
     return angles
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def perpendicular(nx, ny, nz):
     """A unit vector perpendicular to the unit vector n."""
     if abs(nx) <= abs(ny) and abs(nx) <= abs(nz):
@@ -100,7 +100,7 @@ def perpendicular(nx, ny, nz):
     return ax * s, ay * s, az * s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def torus_measures(s, sign, points, inertia, info):
     """The torque-free motion of s's E and |L|, no table: its polhode points into
     points, and info[1:6] (see `averaged_rates`)."""
@@ -122,7 +122,7 @@ def torus_measures(s, sign, points, inertia, info):
     info[5] = precession / points.shape[0] * period / (2.0 * math.pi)    # turns about L per period
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def dn_sign(y, inertia):
     """Which loop of the polhode y's spin is on: the sign of w about the axis the
     body turns about (3 in short-axis mode, 1 in long-axis mode)."""
@@ -132,7 +132,7 @@ def dn_sign(y, inertia):
     return 1.0 if w >= 0.0 else -1.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def spin_onto(w, inertia, l, energy):
     """Move body-frame w (in place) onto |I w| = l, w . I w / 2 = energy by the
     smallest change (Newton on the two constraints); False if it does not converge."""
