@@ -49,8 +49,13 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     counts = {float(s): int(n) for s, n in (x.split(":") for x in args.per_size)}
     variants = [kernel_bench.parse_variant(v) for v in (args.variant or [""])]
-    reference = (json.loads(Path(args.reference).read_text())["rows"]
-                 if args.reference else None)
+    reference = None
+    if args.reference:
+        stored = json.loads(Path(args.reference).read_text())
+        if stored.get("seed", 2014) != args.seed:        # runs before it was recorded: 2014
+            parser.error(f"--reference {args.reference} drew with seed {stored.get('seed', 2014)}, "
+                         f"not {args.seed}")
+        reference = stored["rows"]
     result = kernel_bench.run(counts, args.interactions, variants, args.ref_rtol, args.workers,
                               args.seed, args.shapes, reference, args.dop853)
     print(kernel_bench.format_result(result))

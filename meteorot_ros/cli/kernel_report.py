@@ -32,9 +32,10 @@ def _settings(name, settings) -> dict:
 
 
 def _draws(data) -> tuple:
-    """Which draws a run's (configuration, index) pairs name: its sizes (the
-    configuration list is gas model x interaction x size, same seed)."""
-    return tuple(sorted({row["size"] for row in data["rows"]}))
+    """Which draws a run's (configuration, index) pairs name: its seed (runs that
+    did not record one drew with 2014) and sizes (the configuration list is gas
+    model x interaction x size)."""
+    return (data.get("seed", 2014),) + tuple(sorted({row["size"] for row in data["rows"]}))
 
 
 def merge(paths):
@@ -93,14 +94,16 @@ def table(rows, methods) -> str:
             if not have:
                 continue
             ratio = sum(r[name]["over_yardstick"] for r in have) / len(have)
-            # the default on the same flights
-            default = sum(r["dop853"]["over_yardstick"] for r in have) / len(have)
+            # DOP853 at rtol 1e-6 on the same flights, where the runs flew it
+            old = [r["dop853"]["over_yardstick"] for r in have if "dop853" in r]
+            speed_up = (f"{sum(old) / len(old) / ratio:.2f}x" if len(old) == len(have)
+                        else "not flown")
             p = {} if name == "ref" else _paired(have, name)
             cells = [f"{size * 1000:g} mm" if size < 0.01 else f"{size * 100:g} cm",
                      describe(m["settings"]),
                      f"{len(have)} ({p.get('n', len(have))})",
                      f"{ratio:.4f} (goal {GOALS[size] / GOAL_YARDSTICK:.4f})",
-                     f"{default / ratio:.2f}x"]
+                     speed_up]
             if name == "ref":
                 out.append("| " + " | ".join(cells + ["reference"] + [""] * 4) + " |")
                 continue

@@ -219,3 +219,27 @@ def test_kernel_report_merges_runs_by_settings_and_times_each_by_its_own_yardsti
     assert graded_line.endswith("| met |")
     assert lines["DOP853 to 1.3 Rc, splitting beyond, 5 per rotation"].endswith(
         "| missed: log10_f |")
+
+
+def test_kernel_report_keeps_runs_of_other_seeds_apart(tmp_path):
+    """The same (size, configuration, index) drawn with another seed is another
+    meteoroid: its rows pool beside the first run's, not onto them; a run that
+    flew no DOP853 at rtol 1e-6 gets no speed-up over it."""
+    import json
+    from meteorot_ros.cli import kernel_report
+    rows = _kernel_rows()
+    for k, row in enumerate(rows):
+        row.update(configuration=0, index=k)
+    first = {"methods": {"ref": {"rtol": 1e-7}, "dop853": {}, "split0": {"method": "splitting"}},
+             "yardstick": [0.2], "rows": rows}
+    other = {"methods": {"ref": {"rtol": 1e-7}, "split0": {"method": "splitting"}},
+             "seed": 2015, "yardstick": [0.2],
+             "rows": [{k: v for k, v in row.items() if k != "dop853"} for row in rows]}
+    paths = [tmp_path / "first.json", tmp_path / "other.json"]
+    for path, data in zip(paths, (first, other)):
+        path.write_text(json.dumps(data))
+    merged, methods = kernel_report.merge(paths)
+    assert len(merged) == 2 * len(rows) and len(methods) == 3
+    text = kernel_report.table(merged, methods)
+    line = next(x for x in text.splitlines() if "splitting beyond" in x)
+    assert f"| {2 * len(rows)} (" in line and "| not flown |" in line
