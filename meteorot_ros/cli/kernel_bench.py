@@ -3,11 +3,11 @@
 Meteoroid i of each configuration (library shapes, M2002-050, the sizes and
 interactions asked for) is drawn as a campaign draws it (`draw_meteoroid`:
 shape, attitude, release), then flown in the same process, one method after
-the other: the reference (DOP853 at rtol 1e-7), the default integrator
-(DOP853, rtol 1e-6: the old kernel) and each variant (`method: splitting`
-with its settings). Per size: mean core-s per ejection (process CPU time)
-and its ratio to the frozen yardstick (`benchmark.baseline_cost`, measured
-in each worker at its start and end); paired accuracy against the
+the other: the reference (DOP853 at rtol 1e-7), DOP853 at rtol 1e-6 (the
+default before kernel 4) and each variant (overrides of today's default).
+Per size: mean core-s per ejection (process CPU time) and its ratio to the
+frozen yardstick (`benchmark.baseline_cost`, measured in each worker at its
+start and after every YARDSTICK_EVERY draws); paired accuracy against the
 reference: mean log10(f / f_ref) with its standard error, v_ej and
 tumbling-angle differences, two-sample KS p for f, v_ej, tumbling and
 L-flow angle. `bench/bench_kernels.py` is the script with every option.
@@ -27,6 +27,10 @@ FIELDS = ("outcome", "spin_frequency", "ejection_velocity", "tumbling_angle", "l
 WARM_UP = {"max_steps": 200, "splitting_radius": 1.0}      # both kernels run in 200 steps
 # (the averaging kernels are compiled by `AveragingLeg` before every such flight)
 GOALS = {0.001: 0.28, 0.01: 0.04, 0.1: 0.01}      # the speed goals: mean core-s per ejection
+# the yardstick is measured at a worker's start and after every YARDSTICK_EVERY
+# draws, so that its mean sees the machine as the flights saw it: measured at
+# the start and end only, it read 0.21-0.32 core-s within one run of two workers
+YARDSTICK_EVERY = 10
 
 
 def _config(sizes, interactions, seed, shapes):
@@ -56,8 +60,11 @@ def _work(job):
         _fly(config, ctx, c, i, {n: IntegratorSettings.from_overrides({**o, **WARM_UP})
                                  for n, o in methods.items()})
     yard = [_yardstick(ctx)]
-    rows = [_fly(config, ctx, c, i, settings) for c, i in pairs]
-    yard.append(_yardstick(ctx))
+    rows = []
+    for k, (c, i) in enumerate(pairs, 1):
+        rows.append(_fly(config, ctx, c, i, settings))
+        if k % YARDSTICK_EVERY == 0 or k == len(pairs):
+            yard.append(_yardstick(ctx))
     return rows, yard
 
 
