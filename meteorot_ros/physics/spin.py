@@ -22,7 +22,10 @@ from .errors import PhysicsInputError
 from .final_state import RotationMode, angle_between_deg
 
 PRINCIPAL_TOLERANCE = 1e-6     # |Id - I1| / I1 (or I3) below which rotation is principal
-TUMBLING_SAMPLES = 4096        # midpoint samples over a quarter nutation period
+# midpoint samples over a quarter nutation period: the integrand is smooth and
+# periodic, so 256 agree with 65,536 to 3e-9 deg even 1e-9 from the separatrix
+# (4,096 cost 2 ms of a 13 ms 10 cm ejection)
+TUMBLING_SAMPLES = 256
 
 
 def rotate(q_xyzw, vector) -> np.ndarray:

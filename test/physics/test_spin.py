@@ -89,6 +89,18 @@ def test_tumbling_angle_closed_form_matches_propagation(w0):
     assert 0.0 < closed < 90.0
 
 
+@pytest.mark.parametrize("w0", [(1.0, 0.3, 0.2), (0.2, 0.4, 1.0), (1e-9, 1.0, 0.0),
+                                (0.0, 1.0, 1e-6)],
+                         ids=["LAM", "SAM", "1e-9 from the separatrix", "1e-6 from it"])
+def test_tumbling_angle_samples_are_converged(w0):
+    """The midpoint rule over the smooth periodic integrand: TUMBLING_SAMPLES
+    points give what 64 times as many do, to 1e-8 deg, up to the separatrix."""
+    from meteorot_ros.physics.spin import TUMBLING_SAMPLES
+    w0 = np.asarray(w0)
+    assert mean_tumbling_angle(INERTIA, w0) == pytest.approx(
+        mean_tumbling_angle(INERTIA, w0, 64 * TUMBLING_SAMPLES), abs=1e-8)
+
+
 def test_l_flow_angle_and_frame():
     # L along body z; attitude rotating body z onto comet -x (90 deg about y)
     s = math.sqrt(0.5)
