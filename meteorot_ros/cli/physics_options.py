@@ -62,8 +62,9 @@ def add_physics_options(parser: argparse.ArgumentParser, *, size_default=0.01) -
                              "with rk4 its step-doubling tolerance; default %(default)s)")
     parser.add_argument("--method", default=IntegratorSettings.method, choices=METHODS,
                         help="integrator: splitting (DOP853 to 1.3 Rc, then the splitting "
-                             "integrator, 5 steps per rotation), averaging (the same, and "
-                             "the rotation-averaged slow equations wherever the torque is "
+                             "integrator, 5 steps per rotation), averaging (the splitting "
+                             "from the surface, 20 steps per rotation inside 1.3 Rc, and the "
+                             "rotation-averaged slow equations wherever the torque is "
                              "weak: docs/studies/averaging.md), dop853 all the way, or rk4 "
                              "(classical RK4 with step doubling, nothing projected: the "
                              "paper's kind; docs/studies/shortfall.md) (default %(default)s)")

@@ -1,7 +1,8 @@
 """When a flight flies the rotation-averaged far field, and its account of it.
 
-The method "averaging" flies as "splitting" (DOP853 to `splitting_radius`,
-the splitting beyond) and, from `averaging_radius` outward, tries the
+The method "averaging" flies the splitting (from the surface by default,
+`surface_steps_per_rotation` steps per rotation inside `splitting_radius`;
+with 0 DOP853 there) and, from `averaging_radius` outward, tries the
 rotation-averaged slow equations of `rotation_averaging`: whenever their
 switch conditions hold at the current state the flight goes on averaged,
 and where they stop holding it goes back to the splitting, trying again
@@ -29,6 +30,12 @@ def _norm(v) -> float:
     """|v|, as np.linalg.norm computes it (the same bits) at a fraction of its
     call's cost: a flight asks for it several times per try."""
     return math.sqrt(float(v.dot(v)))
+
+
+def boundary_inside(y, radius: float, outer: float) -> float:
+    """min(radius, outer) while y lies inside radius (a segment stop located on
+    it), else outer; a state within CROSSING_SLACK of it counts as on it."""
+    return min(radius, outer) if _norm(y[0:3]) < radius * (1.0 - CROSSING_SLACK) else outer
 
 
 class AveragingLeg:
@@ -60,7 +67,7 @@ class AveragingLeg:
         while the flight is inside it, so that the first try is made there
         however the body accelerates on the way (a flight that starts from rest
         on the surface has no speed to time the try by), else `outer`."""
-        return min(self.radius, outer) if self.inside(y) else outer
+        return boundary_inside(y, self.radius, outer) if self.active else outer
 
     def stop_for_splitting(self, t: float, t_stop: float, soft: bool):
         """(t_stop, soft) for the next splitting segment from t: it ends by the next try."""

@@ -21,7 +21,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from . import dynamics, fixed_order, splitting, step_doubling
-from .averaging_leg import AveragingLeg
+from .averaging_leg import AveragingLeg, boundary_inside
 from .body import Body
 from .comet import Comet
 from .drag import DEFAULT_TABLE_RESOLUTION, DirectionTable, INTERACTION_COLUMNS, check_interaction
@@ -43,6 +43,10 @@ METHODS = ("dop853", "splitting", "rk4", "averaging")
 # the settings that change only the method "averaging" (fingerprints of other methods omit them)
 AVERAGING_SETTINGS = ("averaging_radius", "averaging_impulse", "averaging_separatrix",
                       "averaging_resonances", "averaging_step")
+# surface_steps_per_rotation where a method's settings leave it out: the averaging
+# flies the splitting from the surface (docs/studies/averaging.md), the others
+# DOP853 inside splitting_radius (0)
+SURFACE_STEPS = {"averaging": 20.0}
 
 
 @dataclass(frozen=True)
@@ -59,11 +63,12 @@ class IntegratorSettings:
     # with steps_per_rotation steps per rotation; with
     # surface_steps_per_rotation > 0 the splitting flies from the surface
     # instead, with that many steps per rotation inside splitting_radius (no
-    # DOP853 at all); "dop853" flies DOP853 all the way; "rk4" flies the
+    # DOP853 at all; None: the method's default, SURFACE_STEPS); "dop853" flies DOP853 all the way; "rk4" flies the
     # classical RK4 with step doubling to tolerance rtol all the way, its two
     # half steps corrected by their difference / 15 with local_extrapolation
     # (Numerical Recipes' rkqc), nothing projected onto E and L; "averaging"
-    # flies as "splitting" and, beyond averaging_radius (Rc), the
+    # flies the splitting (from the surface by default: SURFACE_STEPS) and,
+    # beyond averaging_radius (Rc), the
     # rotation-averaged slow equations of `rotation_averaging` wherever its
     # switch conditions hold (impulse per fast period over |L| below
     # averaging_impulse, the fast period including that of the resonances
@@ -74,7 +79,7 @@ class IntegratorSettings:
     method: str = "splitting"
     splitting_radius: float = 1.3
     steps_per_rotation: float = 5.0
-    surface_steps_per_rotation: float = 0.0
+    surface_steps_per_rotation: Optional[float] = None
     local_extrapolation: bool = True
     averaging_radius: float = 1.3
     averaging_impulse: float = 0.03
@@ -86,6 +91,9 @@ class IntegratorSettings:
         if self.method not in METHODS:
             raise PhysicsInputError(f"integrator setting method must be one of "
                                     f"{', '.join(METHODS)}, got {self.method!r}")
+        if self.surface_steps_per_rotation is None:
+            object.__setattr__(self, "surface_steps_per_rotation",
+                               SURFACE_STEPS.get(self.method, 0.0))
         if not isinstance(self.local_extrapolation, bool):
             raise PhysicsInputError(f"integrator setting local_extrapolation must be true or "
                                     f"false, got {self.local_extrapolation!r}")
@@ -348,14 +356,17 @@ def _fly(y, params, settings, outer, atol, rtol, sample_interval, on_sample, cou
             (status, t, steps), split_fresh = leg, True
         elif split:
             stop, soft_stop = averaging.stop_for_splitting(t, t_stop, soft)
-            boundary = averaging.boundary(y, outer)
+            # inside splitting_radius (flown from the surface) the segment stops on
+            # it, where the steps per rotation change, as the DOP853 leg does; and
+            # on averaging_radius, where the averaging's first try is made
+            boundary = averaging.boundary(y, boundary_inside(y, near, outer))
             status, t, steps, lifted = splitting.split_segment(
                 y, cache, split_fresh, t, stop, soft_stop, steps, step_limit, boundary,
                 lifted, float(settings.steps_per_rotation), near,
                 float(settings.surface_steps_per_rotation), params)
             split_fresh = False
             if status == dynamics.REACHED_OUTER and boundary < outer:
-                status = dynamics.SEGMENT_END       # on averaging_radius: the first try
+                status = dynamics.SEGMENT_END       # on a radius inside: go on from there
         else:
             status, t, h, steps, lifted = dynamics.integrate_segment(
                 y, derivative, steps == 0, t, h, t_stop, soft, steps, step_limit,

@@ -158,11 +158,11 @@ SIMULATOR = _table(
               range=(0.0, 86400.0)),
     Parameter("method", STRING, IntegratorSettings.method,
               "integrator: splitting (DOP853 to 1.3 Rc, then the exact torque-free flow "
-              "between kicks, 5 steps per rotation), averaging (the same, and the "
-              "rotation-averaged slow equations where the torque is weak: poses published "
-              "from an averaged stretch carry its r, v and L, their attitude does not turn), "
-              "dop853 all the way, or rk4 (classical RK4 with step doubling and local "
-              "extrapolation, nothing projected)",
+              "between kicks, 5 steps per rotation), averaging (the splitting from the "
+              "surface, 20 steps per rotation inside 1.3 Rc, and the rotation-averaged slow "
+              "equations where the torque is weak: poses of an averaged stretch carry its r, "
+              "v and L, their attitude does not turn), dop853 all the way, or rk4 (classical "
+              "RK4 with step doubling and local extrapolation, nothing projected)",
               choices=METHODS),
     Parameter("rtol", DOUBLE, 0.0,
               "relative tolerance of DOP853's step control, inside 1.3 Rc with the "

@@ -11,7 +11,7 @@ import pytest
 from scipy.special import ellipj, ellipk
 
 from meteorot_ros.physics import dynamics, rotation_averaging, splitting, torque_free
-from meteorot_ros.physics.ejection import IntegratorSettings, Release, eject
+from meteorot_ros.physics.ejection import SURFACE_STEPS, IntegratorSettings, Release, eject
 from meteorot_ros.physics.errors import PhysicsInputError
 from meteorot_ros.physics.spin import rotate
 from test_splitting import INERTIA, constant_parameters, state
@@ -164,6 +164,20 @@ def test_averaging_settings_are_validated_and_kept_out_of_other_fingerprints():
             "averaging_resonances", "averaging_step"} <= set(resolved)
 
 
+def test_the_averaging_flies_the_splitting_from_the_surface_unless_told_otherwise():
+    """Its default near field is the splitting (SURFACE_STEPS steps per rotation);
+    0 asks for DOP853 inside splitting_radius, as every other method's default.
+    The fingerprint holds the value flown."""
+    assert IntegratorSettings(method="averaging").resolved()[
+        "surface_steps_per_rotation"] == SURFACE_STEPS["averaging"] > 0
+    assert IntegratorSettings(method="averaging", surface_steps_per_rotation=0.0).resolved()[
+        "surface_steps_per_rotation"] == 0.0
+    for method in ("splitting", "dop853", "rk4"):
+        assert IntegratorSettings(method=method).surface_steps_per_rotation == 0.0
+    assert IntegratorSettings.from_overrides(
+        {"method": "averaging", "surface_steps_per_rotation": 10}).surface_steps_per_rotation == 10
+
+
 @pytest.fixture(scope="module")
 def library_flight(request):
     """A library 1 cm body of the campaign draws and its flight settings."""
@@ -198,7 +212,10 @@ def library_flight_state(library_flight):
 
 
 def test_an_averaged_flight_agrees_with_the_splitting_and_repeats_bit_for_bit(library_flight):
-    split = eject(**library_flight)
+    """Against the splitting flown as the averaging flies it from the surface: the
+    same steps up to the first averaged stretch, E and L within 1 % at the end."""
+    split = eject(**library_flight, settings=IntegratorSettings(
+        method="splitting", surface_steps_per_rotation=SURFACE_STEPS["averaging"]))
     diagnostics = {}
     averaged = eject(**library_flight, settings=IntegratorSettings(method="averaging"),
                      diagnostics=diagnostics)

@@ -184,9 +184,11 @@ def test_radial_sphere_matches_1d_quadrature(radius):
 
 def test_surface_steps_per_rotation_applies_inside_splitting_radius_only(rock):
     """Graded splitting flies from the surface: with equal step counts inside and
-    beyond the radius it is the splitting from 1 Rc, bit for bit; a finer count
-    inside changes the flight; the count inside is the one used near the surface
-    (a flight with the fine count everywhere takes the same first steps)."""
+    beyond the radius it is the splitting from 1 Rc, bit for bit, up to the
+    radius, where it stops on it (located, as the DOP853 leg's switch is) and
+    goes on; a finer count inside changes the flight; the count inside is the
+    one used near the surface (a flight with the fine count everywhere takes the
+    same first steps)."""
     gas = gas_model("M2002-050")
     attitude = random_attitude(np.random.default_rng(5))
 
@@ -194,8 +196,12 @@ def test_surface_steps_per_rotation_applies_inside_splitting_radius_only(rock):
         return eject(rock, ENCKE, gas, "diffuse", Release(1.0), attitude,
                      settings=IntegratorSettings(method="splitting", **overrides))
     throughout = fly(splitting_radius=1.0)
+    up_to = dict(outer_radius=1.3)
+    assert without_wall_time(fly(splitting_radius=1.3, surface_steps_per_rotation=5.0, **up_to)
+                             ) == without_wall_time(fly(splitting_radius=1.0, **up_to))
     same = fly(splitting_radius=1.3, surface_steps_per_rotation=5.0)
-    assert without_wall_time(same) == without_wall_time(throughout)
+    assert same.outcome == throughout.outcome == "ejected"
+    assert same.final_z == pytest.approx(throughout.final_z, rel=1e-10)
     graded = fly(splitting_radius=1.3, surface_steps_per_rotation=10.0)
     assert graded.outcome == "ejected"
     assert graded.spin_frequency != throughout.spin_frequency
