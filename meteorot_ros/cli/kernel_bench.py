@@ -230,7 +230,11 @@ def run(counts: dict, interactions=("diffuse", "specular"), variants=(None,), re
         attach_reference(rows, reference)
     yard = [y for _, ys in results for y in ys]
     yardstick = sum(yard) / len(yard)
-    return {"methods": methods, "seed": seed, "yardstick": yard, "mean_yardstick": yardstick,
+    from meteorot_ros.physics.ejection import IntegratorSettings
+    resolved = {name: IntegratorSettings.from_overrides(o).resolved()
+                for name, o in methods.items()}
+    return {"methods": methods, "resolved": resolved, "seed": seed, "yardstick": yard,
+            "mean_yardstick": yardstick,
             "wall_s": time.perf_counter() - t0, "workers": workers,
             "summary": summarise(rows, methods, yardstick), "rows": rows}
 

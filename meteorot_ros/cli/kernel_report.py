@@ -25,10 +25,22 @@ def _label(name, settings) -> str:
     return name if name in ("ref", "dop853") else json.dumps(settings, sort_keys=True)
 
 
-def _settings(name, settings) -> dict:
-    """A run's recorded settings; "ref" and "dop853" are DOP853 all the way (runs
-    made while that was the default recorded them without the method)."""
-    return {"method": "dop853", **settings} if name in ("ref", "dop853") else dict(settings)
+def _settings(name, data) -> dict:
+    """A method's settings, every one by name: those the run resolved when it
+    recorded them ("resolved"), else its overrides on this version's defaults,
+    read as they were flown: "ref" and "dop853" are DOP853 all the way (runs
+    made while that was the default recorded them without the method), and the
+    averaging flew DOP853 inside splitting_radius before it flew the splitting
+    from the surface by default."""
+    from meteorot_ros.physics.ejection import IntegratorSettings
+    if "resolved" in data:
+        return dict(data["resolved"][name])
+    overrides = dict(data["methods"][name])
+    if name in ("ref", "dop853"):
+        overrides = {"method": "dop853", **overrides}
+    if overrides.get("method") == "averaging":
+        overrides.setdefault("surface_steps_per_rotation", 0.0)
+    return IntegratorSettings.from_overrides(overrides).resolved()
 
 
 def _draws(data) -> tuple:
@@ -45,9 +57,10 @@ def merge(paths):
     for path in paths:
         data = json.loads(Path(path).read_text())
         yard = sum(data["yardstick"]) / len(data["yardstick"])
-        labels = {n: _label(n, s) for n, s in data["methods"].items()}
+        resolved = {n: _settings(n, data) for n in data["methods"]}
+        labels = {n: _label(n, resolved[n]) for n in data["methods"]}
         for name, label in labels.items():
-            methods.setdefault(label, {"settings": _settings(name, data["methods"][name])})
+            methods.setdefault(label, {"settings": resolved[name]})
         for row in data["rows"]:
             key = (row["size"], _draws(data), row["configuration"], row["index"])
             # (a flight of a method this run did not record, e.g. the reference

@@ -205,9 +205,11 @@ def test_kernel_report_merges_runs_by_settings_and_times_each_by_its_own_yardsti
         path.write_text(json.dumps(data))
     merged, methods = kernel_report.merge(paths)
     assert len(merged) == 6 and len(methods) == 4
-    assert '{"method": "splitting", "surface_steps_per_rotation": 10.0}' in methods
-    assert all(r[k]["over_yardstick"] == pytest.approx(r[k]["core_s"] / 0.4) for r in merged
-               for k in methods if k.endswith("10.0}"))
+    graded = [k for k, m in methods.items()
+              if m["settings"].get("surface_steps_per_rotation") == 10.0]
+    assert len(graded) == 1 and methods[graded[0]]["settings"]["method"] == "splitting"
+    assert all(r[graded[0]]["over_yardstick"] == pytest.approx(r[graded[0]]["core_s"] / 0.4)
+               for r in merged)
     text = kernel_report.table(merged, methods)
     lines = {line.split(" | ")[1]: line for line in text.splitlines()[2:]}
     assert set(lines) == {"DOP853 rtol 1e-07", "DOP853 rtol 1e-06",
@@ -219,6 +221,22 @@ def test_kernel_report_merges_runs_by_settings_and_times_each_by_its_own_yardsti
     assert graded_line.endswith("| met |")
     assert lines["DOP853 to 1.3 Rc, splitting beyond, 5 per rotation"].endswith(
         "| missed: log10_f |")
+
+
+def test_kernel_report_reads_an_old_averaging_run_as_it_was_flown(tmp_path):
+    """A run that recorded only its overrides flew method averaging with DOP853
+    inside splitting_radius (before the surface splitting became its default);
+    a run that recorded its resolved settings is read by them."""
+    import json
+    from meteorot_ros.cli import kernel_report
+    from meteorot_ros.physics.ejection import IntegratorSettings
+    old = {"methods": {"split0": {"method": "averaging"}}}
+    new = {"methods": {"split0": {"method": "averaging"}},
+           "resolved": {"split0": IntegratorSettings(method="averaging").resolved()}}
+    assert kernel_report._settings("split0", old)["surface_steps_per_rotation"] == 0.0
+    assert kernel_report._settings("split0", new)["surface_steps_per_rotation"] == 20.0
+    assert "DOP853 to 1.3 Rc" in kernel_report.describe(kernel_report._settings("split0", old))
+    assert "graded splitting: 20" in kernel_report.describe(kernel_report._settings("split0", new))
 
 
 def test_kernel_report_keeps_runs_of_other_seeds_apart(tmp_path):
