@@ -22,7 +22,12 @@ GOAL_YARDSTICK = 0.174
 
 
 def _label(name, settings) -> str:
-    return name if name in ("ref", "dop853") else json.dumps(settings, sort_keys=True)
+    """A method's key across runs: its settings, numbers as floats (a variant on
+    the command line gives 20 where a resolved record gives 20.0)."""
+    if name in ("ref", "dop853"):
+        return name
+    return json.dumps({k: float(v) if isinstance(v, (int, float)) and not isinstance(v, bool)
+                       else v for k, v in settings.items()}, sort_keys=True)
 
 
 def _settings(name, data) -> dict:

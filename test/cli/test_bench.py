@@ -237,6 +237,9 @@ def test_kernel_report_reads_an_old_averaging_run_as_it_was_flown(tmp_path):
     assert kernel_report._settings("split0", new)["surface_steps_per_rotation"] == 20.0
     assert "DOP853 to 1.3 Rc" in kernel_report.describe(kernel_report._settings("split0", old))
     assert "graded splitting: 20" in kernel_report.describe(kernel_report._settings("split0", new))
+    given = {"methods": {"split0": {"method": "averaging", "surface_steps_per_rotation": 20}}}
+    assert kernel_report._label("split0", kernel_report._settings("split0", given)) == \
+        kernel_report._label("split0", kernel_report._settings("split0", new))
 
 
 def test_kernel_report_keeps_runs_of_other_seeds_apart(tmp_path):
