@@ -60,8 +60,10 @@ DYNAMIC_SIZE = 13       # r, v, q, w: the components the error norm controls
 # equi-angular table, 13 evaluations per step; 2 the Pade-mapped table, the
 # rhs inlined, FSAL; 3 E and the comet-frame L carried, w and q projected
 # onto them; 4 the default flight DOP853 to 1.3 Rc, then the splitting
-# integrator (5 steps per rotation).
-KERNEL_VERSION = 4
+# integrator (5 steps per rotation); 5 the splitting from the surface
+# (surface_steps_per_rotation > 0) stops on splitting_radius and the averaging
+# makes its first try on averaging_radius (the default flight unchanged).
+KERNEL_VERSION = 5
 
 # segment status codes returned by `integrate_segment`
 SEGMENT_END = 0      # reached t_stop

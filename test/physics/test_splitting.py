@@ -251,13 +251,13 @@ def test_splitting_flights_are_close_to_dop853(rock):
 
 
 def test_default_method_is_the_splitting_and_settings_are_checked():
-    """Kernel 4's default: DOP853 to 1.3 Rc, the splitting beyond at 5 steps per
+    """The default since kernel 4: DOP853 to 1.3 Rc, the splitting beyond at 5 steps per
     rotation (issue 12's paired test on 600-1,200 pairs per size); DOP853 all the
     way stays available by name."""
     default = IntegratorSettings()
     assert (default.method, default.splitting_radius, default.steps_per_rotation,
             default.surface_steps_per_rotation) == ("splitting", 1.3, 5.0, 0.0)
-    assert default.resolved()["method"] == "splitting" and dynamics.KERNEL_VERSION == 4
+    assert default.resolved()["method"] == "splitting" and dynamics.KERNEL_VERSION == 5
     assert IntegratorSettings.from_overrides({"method": "dop853"}).method == "dop853"
     with pytest.raises(ValueError, match="method"):
         IntegratorSettings(method="rk45")
