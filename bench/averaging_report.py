@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
 """The averaged far field's own error on the paired-test draws.
 
-Input: `bench/bench_kernels.py --json` files of runs that flew today's
-default ("splitting", variant "") and method "averaging" variants on the
-same draws (paired with a stored reference, `--reference`). Up to its first
-averaged stretch an averaging flight takes the default's steps exactly, so
-the difference between the two is the averaging's error alone. Per size and
+Input: `bench/bench_kernels.py --json` files of runs that flew method
+"averaging" variants and the splitting flown the same way outside the
+averaged stretches (the same near field: e.g. `method=splitting,
+surface_steps_per_rotation=20` beside today's averaging), on the same draws.
+Up to its first averaged stretch an averaging flight takes that flight's
+steps exactly, so the difference between the two is the averaging's error
+alone. Per size and
 averaging variant it prints: the share of flights that averaged; over those
 flights the quantiles of |f / f_default - 1| (f = |w| / 2 pi at 25 Rc, which
 also carries the phase along the polhode the averaging does not follow), of
@@ -15,9 +17,9 @@ issue's paired test with the default as the reference.
     .venv/bin/python bench/averaging_report.py docs/studies/averaging/averaging_*.json \
         --plot docs/studies/averaging/averaging_errors.png
 
-A variant with another near field than the default's (e.g. graded splitting)
-differs from the default by the chaos of the surface too, not by the
-averaging alone; its lines say so.
+Where a run has no such splitting, the averaging is held against today's
+default, with another near field: the difference then holds the chaos of
+the surface too, not the averaging alone, and its lines say so.
 """
 
 from __future__ import annotations
@@ -43,9 +45,26 @@ def _get(rows, method, field):
     return np.array([r[method][field] for r in rows])
 
 
+def _near_field(settings: dict) -> dict:
+    return {k: v for k, v in settings.items() if k != "method" and not k.startswith("averaging")}
+
+
+def partner(data, name) -> tuple:
+    """(the splitting flown as averaging variant `name` flies it outside its averaged
+    stretches -- the same near field -- or else today's default, True if so).
+    Runs that recorded their resolved settings are matched by those."""
+    from meteorot_ros.cli.kernel_report import _settings
+    mine = _near_field(_settings(name, data))
+    for other in data["methods"]:
+        settings = _settings(other, data)
+        if settings["method"] == "splitting" and _near_field(settings) == mine:
+            return other, True
+    return next(n for n, s in data["methods"].items() if s == {"method": "splitting"}), False
+
+
 def averaged_flights(data, name):
-    """(default's name, rows ejected by both, rows of flights that averaged)."""
-    default = next(n for n, s in data["methods"].items() if s == {"method": "splitting"})
+    """(partner's name, rows ejected by both, rows of flights that averaged)."""
+    default, _ = partner(data, name)
     both = [r for r in data["rows"] if r[default]["outcome"] == "ejected"
             and r[name]["outcome"] == "ejected"]
     return default, both, [r for r in both if r[name].get("averaged_stretches", 0) > 0]
@@ -61,8 +80,8 @@ def report(data) -> list[str]:
         size = rows[0]["size"]
         default, both, used = averaged_flights(data, name)
         get = _get
-        near_field = {k: v for k, v in settings.items()
-                      if k != "method" and not k.startswith("averaging")}
+        same_near_field = partner(data, name)[1]
+        near_field = {} if same_near_field else _near_field(settings)
         df = get(used, name, "spin_frequency") / get(used, default, "spin_frequency") - 1
         dv = get(used, name, "ejection_velocity") / get(used, default, "ejection_velocity") - 1
         dt = get(used, name, "tumbling_angle") - get(used, default, "tumbling_angle")
@@ -78,10 +97,11 @@ def report(data) -> list[str]:
             f"averaged ({100 * len(used) / len(both):.0f} %), first stretch from a median "
             f"{np.median(start):.1f} Rc (10-90 %: {np.quantile(start, 0.1):.1f}-"
             f"{np.quantile(start, 0.9):.1f})\n"
-            f"  averaged flights against the default, median / 90 % / max: |df/f| "
+            f"  averaged flights against {json.dumps(data['methods'][default])}, median / 90 % /"
+            f" max: |df/f| "
             f"{_quantiles(df)}; |dv/v| {_quantiles(dv)}; |d tumbling| [deg] {_quantiles(dt)};"
             f" |d L-flow| [deg] {_quantiles(dl)}\n"
-            f"  paired test, the default as reference (n = {paired['n']}): log10 f "
+            f"  paired test, that as reference (n = {paired['n']}): log10 f "
             f"{paired['mean_log10_f']:+.4f} +- {paired['se_log10_f']:.4f}; v_ej "
             f"{100 * paired['mean_dv']:+.3f} %; tumbling {paired['mean_dtumble']:+.3f} deg; KS p "
             + ", ".join(f"{ks[k]:.2f}" for k in ("spin_frequency", "ejection_velocity",
@@ -92,7 +112,8 @@ def report(data) -> list[str]:
 
 def plot(datas, out) -> None:
     """Two panels per run's method "averaging" (default settings only): the
-    distribution of |f / f_default - 1| over the averaged flights, and where
+    distribution of |f / f_splitting - 1| over the averaged flights (against
+    `partner`), and where
     their first averaged stretch began."""
     import matplotlib
     matplotlib.use("Agg")
@@ -113,7 +134,8 @@ def plot(datas, out) -> None:
         left.plot(df, np.arange(1, len(df) + 1) / len(df), label=label)
         start = np.sort(_get(used, name, "averaged_from"))
         right.plot(start, np.arange(1, len(start) + 1) / len(both), label=label)
-    left.set(xscale="log", xlabel="|f / f_default - 1| at 25 Rc (averaged flights)",
+    left.set(xscale="log", xlabel="|f / f_splitting - 1| at 25 Rc (averaged flights; the "
+             "splitting flown with the same near field)",
              ylabel="cumulative fraction", title="the averaging's own error in f")
     right.set(xlabel="z where the first averaged stretch began [Rc]",
               ylabel="fraction of all flights", title="where flights go averaged")

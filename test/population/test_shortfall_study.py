@@ -32,9 +32,12 @@ def test_the_unchanged_variant_flies_the_committed_flight_again():
     c = study.configuration_index(folder, "M2002-050", "diffuse", 0.001)
     row = study._fly((folder, "default", c, 0))
     committed = report.committed_rows(0.001, c, [0])[0]
-    for name in ("spin_frequency", "ejection_velocity", "tumbling_angle", "l_flow_angle",
-                 "steps", "flight_time"):
+    for name in ("spin_frequency", "ejection_velocity", "l_flow_angle", "steps", "flight_time"):
         assert row[name] == committed[name], name
+    # the same final state; its tumbling angle is a midpoint sum over the
+    # polhode, taken at 4,096 points when the study ran and at
+    # spin.TUMBLING_SAMPLES (256) now: the same to rounding
+    assert row["tumbling_angle"] == pytest.approx(committed["tumbling_angle"], rel=1e-12)
     assert row["shape"] == committed["shape_name"]
     assert abs(row["energy_drift"]) < 1e-12         # the default projects onto E and L
 
