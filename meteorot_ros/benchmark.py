@@ -280,7 +280,7 @@ def format_benchmark(result: dict) -> str:
         f"{'x baseline':>11} {'median steps':>13}",
     ]
     for row in result["ejections"]:
-        lines.append(f"{row['size']:>8g} {row['r_au']:>7g} {row['median_core_s']:>14.3f} "
+        lines.append(f"{row['size']:>8g} {row['r_au']:>7g} {row['median_core_s']:>14.4g} "
                      f"{row['ejections_per_core_s']:>17.2f} {row['median_over_baseline']:>11.2f} "
                      f"{row['median_steps']:>13.0f}")
     library = result.get("library")

@@ -64,26 +64,37 @@ def test_the_ejections_are_the_real_ones(small_result):
         o: [s.outcome for s in states].count(o) for o in {s.outcome for s in states}}
 
 
-def _printed_numbers(line: str) -> list[float]:
-    return [float(x) for x in re.findall(r"-?\d+(?:\.\d+)?(?:e[-+]?\d+)?", line)]
+def _printed(token: str) -> tuple:
+    """(value, half its last printed digit): the interval the printed value stands for."""
+    from decimal import Decimal
+    return float(token), 0.5 * 10.0 ** Decimal(token).as_tuple().exponent
+
+
+def _quotient_holds(printed, numerator, denominator, scale=1.0):
+    """printed (value, half) is scale * n / d for some n and d in their printed intervals."""
+    (q, hq), (n, hn), (d, hd) = printed, numerator, denominator
+    assert d - hd > 0 and n - hn >= 0
+    low, high = scale * (n - hn) / (d + hd), scale * (n + hn) / (d - hd)
+    assert low - hq <= q <= high + hq, (q, low, high)
 
 
 def test_the_printed_ratios_are_quotients_of_the_printed_figures(small_result):
+    """Each printed quotient is the quotient of its printed operands, to the
+    digits printed (exact interval bounds: a fast machine's small median must
+    not turn rounding into a failure)."""
     text = benchmark.format_benchmark(small_result).splitlines()
-    baseline = float(re.search(r"evaluations \(.*?\) = ([\d.]+) core-s", text[1]).group(1))
+    baseline = _printed(re.search(r"evaluations \(.*?\) = ([\d.]+) core-s", text[1]).group(1))
     (row_line,) = [line for line in text if line.lstrip().startswith("0.1 ")]
-    size, r_au, median, per_core_s, over_baseline, steps = _printed_numbers(row_line)
-    assert (size, r_au) == (0.1, 1.0) and median > 0 and steps > 100
-    # each quotient to the precision its operands are printed with (0.0005)
-    assert over_baseline == pytest.approx(median / baseline, abs=0.01 + 0.0005 * (
-        1 / baseline + median / baseline ** 2))
-    assert per_core_s == pytest.approx(1 / median, abs=0.01 + 0.0005 / median ** 2)
+    tokens = re.findall(r"-?\d+(?:\.\d+)?(?:e[-+]?\d+)?", row_line)
+    size, r_au, median, per_core_s, over_baseline, steps = (_printed(t) for t in tokens)
+    assert (size[0], r_au[0]) == (0.1, 1.0) and median[0] > 0 and steps[0] > 100
+    _quotient_holds(over_baseline, median, baseline)
+    _quotient_holds(per_core_s, (1.0, 0.0), median)
     evaluation = re.search(r"direct sum ([\d.]+) us, table \(compiled\) (\d+) ns.*"
                            r"direct/table = (\d+)x", text[4])
-    direct_us, table_ns, ratio = (float(g) for g in evaluation.groups())
-    assert ratio == pytest.approx(1000 * direct_us / table_ns,
-                                  rel=0.05 / direct_us + 0.5 / table_ns, abs=0.5)
-    assert ratio > 10                                    # the table is the point of it
+    direct_us, table_ns, ratio = (_printed(g) for g in evaluation.groups())
+    _quotient_holds(ratio, direct_us, table_ns, scale=1000.0)
+    assert ratio[0] > 10                                 # the table is the point of it
 
 
 def test_table_errors_are_the_documented_ones(small_result):
