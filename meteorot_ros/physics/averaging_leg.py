@@ -32,10 +32,15 @@ def _norm(v) -> float:
     return math.sqrt(float(v.dot(v)))
 
 
+def _inside(y, radius: float) -> bool:
+    """y lies inside radius; a state within CROSSING_SLACK of it counts as on it."""
+    return _norm(y[0:3]) < radius * (1.0 - CROSSING_SLACK)
+
+
 def boundary_inside(y, radius: float, outer: float) -> float:
     """min(radius, outer) while y lies inside radius (a segment stop located on
-    it), else outer; a state within CROSSING_SLACK of it counts as on it."""
-    return min(radius, outer) if _norm(y[0:3]) < radius * (1.0 - CROSSING_SLACK) else outer
+    it), else outer."""
+    return min(radius, outer) if _inside(y, radius) else outer
 
 
 class AveragingLeg:
@@ -60,7 +65,7 @@ class AveragingLeg:
 
     def inside(self, y) -> bool:
         """y lies inside averaging_radius, where no try is made."""
-        return self.active and _norm(y[0:3]) < self.radius * (1.0 - CROSSING_SLACK)
+        return self.active and _inside(y, self.radius)
 
     def boundary(self, y, outer: float) -> float:
         """The radius at which the next splitting segment stops: averaging_radius
@@ -113,8 +118,8 @@ class AveragingLeg:
         estimated impulse away from resonances (`entry_impulse`'s second value)
         says the conditions cannot hold before: it falls with the gas pressure,
         as z^-2, so it reaches the limit near z sqrt(eps / limit); half of the
-        way there. Near a resonance
-        the next try is the earliest: nu moves on with E and |L|."""
+        way there. Near a resonance the next try is the earliest: nu moves on
+        with E and |L|."""
         z = _norm(y[0:3])
         speed = _norm(y[3:6])
         if not speed > 0.0:

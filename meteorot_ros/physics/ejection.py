@@ -63,13 +63,13 @@ class IntegratorSettings:
     # with steps_per_rotation steps per rotation; with
     # surface_steps_per_rotation > 0 the splitting flies from the surface
     # instead, with that many steps per rotation inside splitting_radius (no
-    # DOP853 at all; None: the method's default, SURFACE_STEPS); "dop853" flies DOP853 all the way; "rk4" flies the
-    # classical RK4 with step doubling to tolerance rtol all the way, its two
-    # half steps corrected by their difference / 15 with local_extrapolation
-    # (Numerical Recipes' rkqc), nothing projected onto E and L; "averaging"
-    # flies the splitting (from the surface by default: SURFACE_STEPS) and,
-    # beyond averaging_radius (Rc), the
-    # rotation-averaged slow equations of `rotation_averaging` wherever its
+    # DOP853 at all; None: the method's default, SURFACE_STEPS); "dop853"
+    # flies DOP853 all the way; "rk4" flies the classical RK4 with step
+    # doubling to tolerance rtol all the way, its two half steps corrected by
+    # their difference / 15 with local_extrapolation (Numerical Recipes'
+    # rkqc), nothing projected onto E and L; "averaging" flies the splitting
+    # (from the surface by default: SURFACE_STEPS) and, beyond
+    # averaging_radius (Rc), the rotation-averaged slow equations of `rotation_averaging` wherever its
     # switch conditions hold (impulse per fast period over |L| below
     # averaging_impulse, the fast period including that of the resonances
     # j / k of spin and precession up to k = averaging_resonances; distance
